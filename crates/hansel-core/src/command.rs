@@ -28,7 +28,13 @@ impl WheelCommand {
         } else {
             0.0
         };
-        let f = |v: f64| if v.is_finite() { v.clamp(-lim, lim) } else { 0.0 };
+        let f = |v: f64| {
+            if v.is_finite() {
+                v.clamp(-lim, lim)
+            } else {
+                0.0
+            }
+        };
         WheelCommand {
             left: f(self.left),
             right: f(self.right),

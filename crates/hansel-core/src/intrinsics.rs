@@ -79,7 +79,9 @@ impl Intrinsics {
         if ok {
             Ok(())
         } else {
-            Err(CoreError::Param(format!("intrinsics {self:?} are not a camera")))
+            Err(CoreError::Param(format!(
+                "intrinsics {self:?} are not a camera"
+            )))
         }
     }
 

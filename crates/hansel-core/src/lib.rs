@@ -13,6 +13,7 @@ pub mod detection;
 pub mod error;
 pub mod frame;
 pub mod intrinsics;
+pub mod mount;
 pub mod pngio;
 pub mod pose;
 pub mod rng;
@@ -24,6 +25,7 @@ pub use detection::{Detection, Detections, Detector, PixelBox};
 pub use error::CoreError;
 pub use frame::{is_valid_depth, RgbdFrame, INVALID_DEPTH};
 pub use intrinsics::Intrinsics;
+pub use mount::CameraMount;
 pub use pose::{Pose2, Pose3};
 pub use stamp::Stamp;
 

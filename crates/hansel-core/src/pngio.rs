@@ -42,11 +42,15 @@ pub fn read_rgb8(path: &Path) -> Result<Image<u8>, CoreError> {
     let n = info.width as usize * info.height as usize;
     let data = match info.color_type {
         png::ColorType::Rgb => buf,
-        png::ColorType::Rgba => buf.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+        png::ColorType::Rgba => buf
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect(),
         png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g]).collect(),
-        png::ColorType::GrayscaleAlpha => {
-            buf.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect()
-        }
+        png::ColorType::GrayscaleAlpha => buf
+            .chunks_exact(2)
+            .flat_map(|p| [p[0], p[0], p[0]])
+            .collect(),
         other => {
             return Err(CoreError::format(
                 path,
@@ -84,7 +88,9 @@ pub fn read_gray8(path: &Path) -> Result<Image<u8>, CoreError> {
 /// RGB8 to grey with OpenCV's `COLOR_RGB2GRAY` fixed-point weights.
 pub fn rgb_to_gray(rgb: &[u8]) -> Vec<u8> {
     rgb.chunks_exact(3)
-        .map(|p| ((p[0] as u32 * 4899 + p[1] as u32 * 9617 + p[2] as u32 * 1868 + 8192) >> 14) as u8)
+        .map(|p| {
+            ((p[0] as u32 * 4899 + p[1] as u32 * 9617 + p[2] as u32 * 1868 + 8192) >> 14) as u8
+        })
         .collect()
 }
 
@@ -141,16 +147,37 @@ fn check_len(what: &str, len: usize, want: usize) -> Result<(), CoreError> {
 
 pub fn write_rgb8(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), CoreError> {
     check_len("RGB image", rgb.len(), 3 * width as usize * height as usize)?;
-    encode(path, width, height, png::ColorType::Rgb, png::BitDepth::Eight, rgb)
+    encode(
+        path,
+        width,
+        height,
+        png::ColorType::Rgb,
+        png::BitDepth::Eight,
+        rgb,
+    )
 }
 
 pub fn write_gray8(path: &Path, width: u32, height: u32, grey: &[u8]) -> Result<(), CoreError> {
     check_len("grey image", grey.len(), width as usize * height as usize)?;
-    encode(path, width, height, png::ColorType::Grayscale, png::BitDepth::Eight, grey)
+    encode(
+        path,
+        width,
+        height,
+        png::ColorType::Grayscale,
+        png::BitDepth::Eight,
+        grey,
+    )
 }
 
 pub fn write_depth16(path: &Path, width: u32, height: u32, depth: &[u16]) -> Result<(), CoreError> {
     check_len("depth image", depth.len(), width as usize * height as usize)?;
     let bytes: Vec<u8> = depth.iter().flat_map(|d| d.to_be_bytes()).collect();
-    encode(path, width, height, png::ColorType::Grayscale, png::BitDepth::Sixteen, &bytes)
+    encode(
+        path,
+        width,
+        height,
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+        &bytes,
+    )
 }

@@ -98,7 +98,7 @@ impl Pose3 {
     pub fn from_tum(t: [f64; 3], q_xyzw: [f64; 4]) -> Option<Pose3> {
         let q = Quaternion::new(q_xyzw[3], q_xyzw[0], q_xyzw[1], q_xyzw[2]);
         let n = q.norm();
-        if !(n.is_finite() && n > 1e-12) || !t.iter().all(|v| v.is_finite()) {
+        if !(n.is_finite() && n > 1e-12 && t.iter().all(|v| v.is_finite())) {
             return None;
         }
         Some(Pose3::from_parts(
@@ -170,8 +170,11 @@ mod tests {
 
     #[test]
     fn pose3_tum_round_trip() {
-        let p = Pose3::from_tum([0.1, 0.2, 0.3], [-0.8138496, 0.2212643, -0.1409609, 0.5184794])
-            .unwrap();
+        let p = Pose3::from_tum(
+            [0.1, 0.2, 0.3],
+            [-0.8138496, 0.2212643, -0.1409609, 0.5184794],
+        )
+        .unwrap();
         let (t, q) = p.to_tum();
         assert_eq!(t, [0.1, 0.2, 0.3]);
         let q0 = [-0.8138496, 0.2212643, -0.1409609, 0.5184794];

@@ -32,7 +32,9 @@ impl Rng {
     /// An independent stream for a named purpose: `Rng::derive(seed, 3)` and
     /// `Rng::derive(seed, 4)` do not overlap in practice.
     pub fn derive(seed: u64, stream: u64) -> Rng {
-        Rng::new(splitmix64(seed ^ splitmix64(stream.wrapping_mul(0xA24B_AED4_963E_E407))))
+        Rng::new(splitmix64(
+            seed ^ splitmix64(stream.wrapping_mul(0xA24B_AED4_963E_E407)),
+        ))
     }
 
     #[inline]

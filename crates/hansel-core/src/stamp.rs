@@ -5,7 +5,9 @@
 use serde::{Deserialize, Serialize};
 
 /// A point in time, in nanoseconds since the start of a run (simulated or sensor time).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub struct Stamp(pub i64);
 
 impl Stamp {

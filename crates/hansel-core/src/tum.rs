@@ -84,7 +84,8 @@ impl CameraInfo {
     }
 
     pub fn write(&self, path: &Path) -> Result<(), CoreError> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| CoreError::format(path, e.to_string()))?;
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| CoreError::format(path, e.to_string()))?;
         fs::write(path, text + "\n").map_err(|e| CoreError::io(path, e))
     }
 }
@@ -124,7 +125,10 @@ pub fn read_list(path: &Path) -> Result<Vec<ListEntry>, CoreError> {
             if f.len() != 2 {
                 return Err(CoreError::format(
                     path,
-                    format!("line {line}: expected \"timestamp file\", found {} fields", f.len()),
+                    format!(
+                        "line {line}: expected \"timestamp file\", found {} fields",
+                        f.len()
+                    ),
                 ));
             }
             Ok(ListEntry {
@@ -143,7 +147,10 @@ pub fn read_groundtruth(path: &Path) -> Result<Vec<(f64, Pose3)>, CoreError> {
             if f.len() != 8 {
                 return Err(CoreError::format(
                     path,
-                    format!("line {line}: expected 8 fields (timestamp tx ty tz qx qy qz qw), found {}", f.len()),
+                    format!(
+                        "line {line}: expected 8 fields (timestamp tx ty tz qx qy qz qw), found {}",
+                        f.len()
+                    ),
                 ));
             }
             let mut v = [0.0; 8];
@@ -158,7 +165,11 @@ pub fn read_groundtruth(path: &Path) -> Result<Vec<(f64, Pose3)>, CoreError> {
 }
 
 /// Writes a trajectory in the TUM format (full precision, so it reads back exactly).
-pub fn write_trajectory(path: &Path, header: &str, poses: &[(f64, Pose3)]) -> Result<(), CoreError> {
+pub fn write_trajectory(
+    path: &Path,
+    header: &str,
+    poses: &[(f64, Pose3)],
+) -> Result<(), CoreError> {
     let file = File::create(path).map_err(|e| CoreError::io(path, e))?;
     let mut w = BufWriter::new(file);
     let io = |e| CoreError::io(path, e);
@@ -248,7 +259,9 @@ impl TumSequence {
         let tg: Vec<f64> = gt.iter().map(|g| g.0).collect();
         let pairs = associate(&ta, &tb, ASSOCIATE_MAX_DT_S);
         let gt_of: std::collections::HashMap<usize, usize> =
-            associate(&ta, &tg, ASSOCIATE_MAX_DT_S).into_iter().collect();
+            associate(&ta, &tg, ASSOCIATE_MAX_DT_S)
+                .into_iter()
+                .collect();
         let entries = pairs
             .into_iter()
             .map(|(i, j)| SequenceEntry {
@@ -296,7 +309,11 @@ impl TumSequence {
             width: rgb.width,
             height: rgb.height,
             rgb: rgb.data,
-            depth_m: depth.data.iter().map(|&d| raw_to_metres(d, scale)).collect(),
+            depth_m: depth
+                .data
+                .iter()
+                .map(|&d| raw_to_metres(d, scale))
+                .collect(),
         })
     }
 }
@@ -363,13 +380,22 @@ impl TumWriter {
     }
 
     /// Writes one frame and, if given, its ground-truth camera pose T_world_camera.
-    pub fn write(&mut self, frame: &RgbdFrame, groundtruth: Option<&Pose3>) -> Result<(), CoreError> {
+    pub fn write(
+        &mut self,
+        frame: &RgbdFrame,
+        groundtruth: Option<&Pose3>,
+    ) -> Result<(), CoreError> {
         frame.validate()?;
         let t = frame.stamp.as_secs();
         let name = format!("{t:.6}.png");
         let rgb_rel = format!("rgb/{name}");
         let depth_rel = format!("depth/{name}");
-        pngio::write_rgb8(&self.dir.join(&rgb_rel), frame.width, frame.height, &frame.rgb)?;
+        pngio::write_rgb8(
+            &self.dir.join(&rgb_rel),
+            frame.width,
+            frame.height,
+            &frame.rgb,
+        )?;
         let raw: Vec<u16> = frame
             .depth_m
             .iter()

@@ -36,5 +36,8 @@ fn tick_sequence_reads_with_its_intrinsics_and_ground_truth() {
     let z_expected = range * (below - 25f64.to_radians()).cos();
     let z = f.depth_at(320, 479);
     assert!(is_valid_depth(z));
-    assert!((z as f64 - z_expected).abs() < 0.01, "z {z} vs {z_expected}");
+    assert!(
+        (z as f64 - z_expected).abs() < 0.01,
+        "z {z} vs {z_expected}"
+    );
 }
