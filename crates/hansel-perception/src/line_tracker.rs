@@ -1,0 +1,345 @@
+//! The depth-gated line tracker: Eq. ema (hue model), Eq. row_ema (floor model) and
+//! Eq. mask, `M_near = medBlur(M_color AND M_floor)`, on the bottom half of the frame,
+//! then the largest 8-connected blob; when that blob is under `near_min_area_px` the
+//! relaxed far-field mask (a fixed hue band, no floor gate, top half) takes over, and a
+//! far blob under `far_min_area_px` means the line is lost.
+//!
+//! The three stages are separately callable, in order, on the same frame, so that a
+//! benchmark can time them: [`LineTracker::hsv_masks`], [`LineTracker::floor_stage`],
+//! [`LineTracker::components`]. [`LineTracker::process`] runs all three. The
+//! controller passes a [`TrackerMode`] per frame: in recovery h* is frozen and the
+//! relaxations of Algorithm "recovery" apply; the confirmation test (near blob area
+//! and centroid row) is reported on every frame.
+
+use hansel_core::{Intrinsics, RgbdFrame};
+
+use crate::components::{ComponentStats, ConnectedComponents, PixelRect};
+use crate::error::{PerceptionError, Result};
+use crate::floor_model::{FloorModel, FloorPlane};
+use crate::hsv::{ColorMask, HueBand};
+use crate::hue_model::HueModel;
+use crate::median_blur::MedianBlur;
+use crate::params::{PerceptionParams, TrackerMode};
+
+/// Which mask the line was found in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LineSource {
+    Near,
+    Far,
+    Lost,
+}
+
+/// The largest blob of a mask, in full-frame pixel coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlobStats {
+    pub area_px: u32,
+    pub centroid_px: [f64; 2],
+    pub bbox: PixelRect,
+}
+
+impl BlobStats {
+    fn from_component(s: &ComponentStats, row_offset: u32) -> BlobStats {
+        BlobStats {
+            area_px: s.area_px,
+            centroid_px: [s.centroid[0], s.centroid[1] + row_offset as f64],
+            bbox: PixelRect {
+                y: s.bbox.y + row_offset,
+                ..s.bbox
+            },
+        }
+    }
+}
+
+/// The recovery confirmation test of Algorithm "recovery", on this frame's near blob.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Confirmation {
+    /// (a) near blob area >= `confirm_min_area_px`.
+    pub area_ok: bool,
+    /// (b) near blob centroid row > `confirm_centroid_below_frac * height`.
+    pub centroid_low: bool,
+}
+
+impl Confirmation {
+    pub fn confirmed(&self) -> bool {
+        self.area_ok && self.centroid_low
+    }
+}
+
+/// What the line tracker saw in one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineObservation {
+    /// Index of the frame since the tracker was built or reset (0-based).
+    pub frame_index: u64,
+    pub mode: TrackerMode,
+    pub source: LineSource,
+    /// Largest blob of M_near (rows h/2..h), if any.
+    pub near: Option<BlobStats>,
+    /// Largest blob of the far-field mask (rows 0..h/2), when the far field ran.
+    pub far: Option<BlobStats>,
+    /// h* after this frame's update (OpenCV hue units).
+    pub hue_ref: Option<f32>,
+    /// The near colour band used on this frame.
+    pub hue_band: Option<HueBand>,
+    pub confirmation: Confirmation,
+    pub plane: Option<FloorPlane>,
+    /// True once the floor model's warm-up is over (obstacles are reported).
+    pub floor_ready: bool,
+    pub width: u32,
+}
+
+impl LineObservation {
+    /// The blob the controller follows: near if the near field holds the line, else far.
+    pub fn followed(&self) -> Option<&BlobStats> {
+        match self.source {
+            LineSource::Near => self.near.as_ref(),
+            LineSource::Far => self.far.as_ref(),
+            LineSource::Lost => None,
+        }
+    }
+
+    pub fn visible(&self) -> bool {
+        self.source != LineSource::Lost
+    }
+
+    /// e_k of Eq. pid: `(c_x - w/2) / (w/2)` of the followed blob.
+    pub fn lateral_error(&self) -> Option<f64> {
+        let half = self.width as f64 / 2.0;
+        self.followed().map(|b| (b.centroid_px[0] - half) / half)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Stage {
+    Idle,
+    Colour,
+    Floor,
+}
+
+/// The depth-gated line tracker. Owns every buffer it needs; after construction a frame
+/// allocates nothing.
+#[derive(Clone, Debug)]
+pub struct LineTracker {
+    params: PerceptionParams,
+    width: usize,
+    height: usize,
+    half: usize,
+    hue: HueModel,
+    floor: FloorModel,
+    color: Vec<u8>,
+    gated: Vec<u8>,
+    near: Vec<u8>,
+    far: Vec<u8>,
+    blur: MedianBlur,
+    cc: ConnectedComponents,
+    band: Option<HueBand>,
+    stage: Stage,
+    mode: TrackerMode,
+    frame_index: u64,
+}
+
+impl LineTracker {
+    pub fn new(params: PerceptionParams, k: &Intrinsics) -> Result<LineTracker> {
+        params.validate()?;
+        k.validate()?;
+        let (w, h) = (k.width as usize, k.height as usize);
+        let half = h / 2;
+        Ok(LineTracker {
+            floor: FloorModel::new(k)?,
+            params,
+            width: w,
+            height: h,
+            half,
+            hue: HueModel::new(),
+            color: vec![0; w * (h - half)],
+            gated: vec![0; w * (h - half)],
+            near: vec![0; w * (h - half)],
+            far: vec![0; w * half],
+            blur: MedianBlur::new(),
+            cc: ConnectedComponents::new(),
+            band: None,
+            stage: Stage::Idle,
+            mode: TrackerMode::Normal,
+            frame_index: 0,
+        })
+    }
+
+    /// Forgets h*, the floor model and the frame count.
+    pub fn reset(&mut self) {
+        self.hue = HueModel::new();
+        self.floor.reset();
+        self.band = None;
+        self.stage = Stage::Idle;
+        self.frame_index = 0;
+    }
+
+    pub fn params(&self) -> &PerceptionParams {
+        &self.params
+    }
+    pub fn hue_model(&self) -> &HueModel {
+        &self.hue
+    }
+    pub fn hue_model_mut(&mut self) -> &mut HueModel {
+        &mut self.hue
+    }
+    pub fn floor_model(&self) -> &FloorModel {
+        &self.floor
+    }
+    /// Rows `h/2..h` of the colour mask of the last frame (255 / 0).
+    pub fn color_mask(&self) -> &[u8] {
+        &self.color
+    }
+    /// Rows `h/2..h` of `M_color AND M_floor` before the blur.
+    pub fn gated_mask(&self) -> &[u8] {
+        &self.gated
+    }
+    /// Rows `h/2..h` of M_near (Eq. mask).
+    pub fn near_mask(&self) -> &[u8] {
+        &self.near
+    }
+    /// Rows `0..h/2` of the far-field mask, valid when the last frame ran the far field.
+    pub fn far_mask(&self) -> &[u8] {
+        &self.far
+    }
+    /// First image row of the near masks.
+    pub fn near_row_offset(&self) -> usize {
+        self.half
+    }
+
+    fn check_frame(&self, frame: &RgbdFrame) -> Result<()> {
+        frame.validate()?;
+        if frame.width as usize != self.width || frame.height as usize != self.height {
+            return Err(PerceptionError::Size {
+                got_width: frame.width,
+                got_height: frame.height,
+                width: self.width as u32,
+                height: self.height as u32,
+            });
+        }
+        Ok(())
+    }
+
+    /// Stage "hsv+masks": Eq. ema on the seed region (unless `mode` freezes h*), then
+    /// the colour mask of the near half, `inRange(h* -/+ delta_h, S >= s_min, V >= v_min)`.
+    pub fn hsv_masks(&mut self, frame: &RgbdFrame, mode: TrackerMode) -> Result<()> {
+        self.stage = Stage::Idle;
+        self.check_frame(frame)?;
+        self.mode = mode;
+        self.hue.update(frame, &self.params, mode.hue_frozen());
+        let p = &self.params;
+        self.band = self
+            .hue
+            .h_ref()
+            .map(|h| HueBand::around(h, p.delta_h_for(mode)));
+        match self.band {
+            Some(band) => {
+                let cm = ColorMask::new(band, p.s_min, p.v_min);
+                cm.apply(&frame.rgb[3 * self.width * self.half..], &mut self.color);
+            }
+            None => self.color.iter_mut().for_each(|c| *c = 0),
+        }
+        self.stage = Stage::Colour;
+        Ok(())
+    }
+
+    /// Stage "floor model": Eq. row_ema, the plane fit when due, and the floor gate
+    /// applied to the near colour mask (evaluated only where the colour mask is set).
+    pub fn floor_stage(&mut self, frame: &RgbdFrame) -> Result<()> {
+        if self.stage != Stage::Colour {
+            return Err(PerceptionError::StageOrder {
+                stage: "floor model",
+                needs: "hsv+masks",
+            });
+        }
+        self.stage = Stage::Idle;
+        self.check_frame(frame)?;
+        self.floor.update(&frame.depth_m, &self.params)?;
+        let gate = self.params.floor_gate_for(self.mode);
+        let w = self.width;
+        let rows = self
+            .color
+            .chunks_exact(w)
+            .zip(self.gated.chunks_exact_mut(w));
+        for (r, (crow, grow)) in rows.enumerate() {
+            let v = self.half + r;
+            for (u, (c, g)) in crow.iter().zip(grow.iter_mut()).enumerate() {
+                *g = if *c != 0 && self.floor.is_floor(&frame.depth_m, u, v, gate) {
+                    255
+                } else {
+                    0
+                };
+            }
+        }
+        self.stage = Stage::Floor;
+        Ok(())
+    }
+
+    /// Stage "components": Eq. mask's median blur, the largest near blob, the far-field
+    /// fallback and the confirmation test.
+    pub fn components(&mut self, frame: &RgbdFrame) -> Result<LineObservation> {
+        if self.stage != Stage::Floor {
+            return Err(PerceptionError::StageOrder {
+                stage: "components",
+                needs: "floor model",
+            });
+        }
+        self.stage = Stage::Idle;
+        self.check_frame(frame)?;
+        let p = &self.params;
+        let (w, nh) = (self.width, self.height - self.half);
+        // Eq. mask
+        self.blur
+            .apply(&self.gated, &mut self.near, w, nh, p.median_ksize as usize)?;
+        self.cc.label(&self.near, w, nh)?;
+        let near = self
+            .cc
+            .largest()
+            .map(|s| BlobStats::from_component(s, self.half as u32));
+        let near_area = near.map_or(0, |b| b.area_px);
+        let mut far = None;
+        let source = if near_area >= p.near_min_area_px {
+            LineSource::Near
+        } else {
+            let band = HueBand {
+                lo: p.far_hue_lo as i32,
+                hi: p.far_hue_hi as i32,
+            };
+            ColorMask::new(band, p.s_min, p.v_min)
+                .apply(&frame.rgb[..3 * w * self.half], &mut self.far);
+            self.cc.label(&self.far, w, self.half)?;
+            far = self.cc.largest().map(|s| BlobStats::from_component(s, 0));
+            if far.is_some_and(|b| b.area_px >= p.far_min_area_px) {
+                LineSource::Far
+            } else {
+                LineSource::Lost
+            }
+        };
+        let confirmation = Confirmation {
+            area_ok: near_area >= p.confirm_min_area_px && near_area > 0,
+            centroid_low: near.is_some_and(|b| {
+                b.centroid_px[1] > (p.confirm_centroid_below_frac * self.height as f32) as f64
+            }),
+        };
+        let obs = LineObservation {
+            frame_index: self.frame_index,
+            mode: self.mode,
+            source,
+            near,
+            far,
+            hue_ref: self.hue.h_ref(),
+            hue_band: self.band,
+            confirmation,
+            plane: self.floor.plane(),
+            floor_ready: self.floor.ready(p),
+            width: self.width as u32,
+        };
+        self.frame_index += 1;
+        Ok(obs)
+    }
+
+    /// All three stages on one frame.
+    pub fn process(&mut self, frame: &RgbdFrame, mode: TrackerMode) -> Result<LineObservation> {
+        self.hsv_masks(frame, mode)?;
+        self.floor_stage(frame)?;
+        self.components(frame)
+    }
+}

@@ -1,0 +1,284 @@
+//! The geometric channel of the depth-fused obstacle detector.
+//!
+//! Inside a forward corridor (the centred `corridor_width_frac` of the columns, half the
+//! image in the paper; all rows), a pixel is an obstacle candidate when its depth is
+//! nearer than the per-row floor model by more than the MAD-adaptive margin:
+//! `z < g_r - (k_mad * MAD_r + tau_margin)` (the paper's "depth residual beyond
+//! k_mad * MAD + tau_margin"; nearer than the floor, since an obstacle standing on the
+//! floor hides the floor behind it). The candidates' 8-connected blobs (the components
+//! module, OpenCV's labelling) are kept when they have at least `obstacle_min_area_px`
+//! pixels, are at least `obstacle_min_size_m` wide and tall at their median depth, and
+//! have persisted: a blob's age is one more than the oldest blob of the previous frame
+//! whose box it overlaps, and it is reported from age `obstacle_persist_frames` on.
+//! Each blob's distance is the median depth of its pixels. Blobs are reported only
+//! after the floor model's warm-up, though the stage runs from the first frame so that
+//! its cost and the persistence are constant.
+//!
+//! The same pass measures the depth gap that avoidance pivots towards: the mean valid
+//! depth of the left and of the right half of the corridor.
+
+use hansel_core::{is_valid_depth, Intrinsics, PixelBox, RgbdFrame};
+
+use crate::components::ConnectedComponents;
+use crate::error::{PerceptionError, Result};
+use crate::floor_model::{median_bits, FloorModel};
+use crate::params::PerceptionParams;
+
+/// Which channel found an obstacle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ObstacleSource {
+    /// Depth residuals against the floor model.
+    Geometric,
+    /// A detector's box (YOLO on the robot, the recogniser in the simulator).
+    Semantic { class_id: u32, score: f32 },
+}
+
+/// One obstacle in the corridor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Obstacle {
+    /// Median z-depth of the obstacle's pixels (blob pixels, or valid pixels in the box).
+    pub distance_m: f32,
+    pub bbox: PixelBox,
+    pub centroid_px: [f32; 2],
+    /// Blob pixels, or the box's pixel area.
+    pub area_px: u32,
+    /// Box width and height in metres at `distance_m`.
+    pub width_m: f32,
+    pub height_m: f32,
+    pub source: ObstacleSource,
+}
+
+/// A side of the corridor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    Left,
+    Right,
+}
+
+/// Mean valid depth in the left and right halves of the corridor (`None` for a half
+/// without valid depth). The larger is the more open side.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DepthGap {
+    pub left_m: Option<f32>,
+    pub right_m: Option<f32>,
+}
+
+impl DepthGap {
+    /// The side with the larger mean free depth (left on a tie; `None` without depth).
+    pub fn wider_side(&self) -> Option<Side> {
+        match (self.left_m, self.right_m) {
+            (Some(l), Some(r)) => Some(if r > l { Side::Right } else { Side::Left }),
+            (Some(_), None) => Some(Side::Left),
+            (None, Some(_)) => Some(Side::Right),
+            (None, None) => None,
+        }
+    }
+}
+
+/// The caller-owned output of the obstacle detector; reused frame to frame, its vector
+/// keeps its capacity, so steady-state frames allocate nothing.
+#[derive(Clone, Debug, Default)]
+pub struct ObstacleReport {
+    /// Every reported obstacle of both channels, nearest first.
+    pub obstacles: Vec<Obstacle>,
+    pub gap: DepthGap,
+    /// Geometric blobs that passed the size filters this frame, reported or not.
+    pub geometric_candidates: u32,
+    /// False during the floor model's warm-up (no geometric obstacle is reported).
+    pub floor_ready: bool,
+}
+
+impl ObstacleReport {
+    pub fn new() -> ObstacleReport {
+        ObstacleReport {
+            obstacles: Vec::with_capacity(64),
+            ..Default::default()
+        }
+    }
+    pub fn nearest(&self) -> Option<&Obstacle> {
+        self.obstacles.first()
+    }
+    pub fn clear(&mut self) {
+        self.obstacles.clear();
+        self.gap = DepthGap::default();
+        self.geometric_candidates = 0;
+        self.floor_ready = false;
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Track {
+    bbox: PixelBox,
+    age: u32,
+}
+
+fn overlaps(a: &PixelBox, b: &PixelBox) -> bool {
+    a.x0 < b.x1 && b.x0 < a.x1 && a.y0 < b.y1 && b.y0 < a.y1
+}
+
+/// The depth-fused obstacle detector: the geometric channel here, the semantic channel
+/// and the ranking in [`crate::fusion`].
+#[derive(Clone, Debug)]
+pub struct ObstacleDetector {
+    pub(crate) params: PerceptionParams,
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) fx: f32,
+    pub(crate) fy: f32,
+    pub(crate) c0: usize,
+    pub(crate) c1: usize,
+    mask: Vec<u8>,
+    cc: ConnectedComponents,
+    prev: Vec<Track>,
+    cur: Vec<Track>,
+    pub(crate) scratch: Vec<u32>,
+}
+
+impl ObstacleDetector {
+    pub fn new(params: PerceptionParams, k: &Intrinsics) -> Result<ObstacleDetector> {
+        params.validate()?;
+        k.validate()?;
+        let (w, h) = (k.width as usize, k.height as usize);
+        let cw = ((w as f32 * params.corridor_width_frac).round() as usize).clamp(1, w);
+        let c0 = (w - cw) / 2;
+        Ok(ObstacleDetector {
+            params,
+            width: w,
+            height: h,
+            fx: k.fx as f32,
+            fy: k.fy as f32,
+            c0,
+            c1: c0 + cw,
+            mask: vec![0; cw * h],
+            cc: ConnectedComponents::new(),
+            prev: Vec::with_capacity(64),
+            cur: Vec::with_capacity(64),
+            scratch: Vec::with_capacity(w * h),
+        })
+    }
+
+    /// The corridor's columns `c0..c1`.
+    pub fn corridor(&self) -> (usize, usize) {
+        (self.c0, self.c1)
+    }
+
+    /// The corridor's obstacle-candidate mask of the last frame (`(c1 - c0) x h`).
+    pub fn candidate_mask(&self) -> &[u8] {
+        &self.mask
+    }
+
+    /// Forgets the persistence tracks (a new run).
+    pub fn reset(&mut self) {
+        self.prev.clear();
+        self.cur.clear();
+    }
+
+    pub(crate) fn check_frame(&self, frame: &RgbdFrame) -> Result<()> {
+        frame.validate()?;
+        if frame.width as usize != self.width || frame.height as usize != self.height {
+            return Err(PerceptionError::Size {
+                got_width: frame.width,
+                got_height: frame.height,
+                width: self.width as u32,
+                height: self.height as u32,
+            });
+        }
+        Ok(())
+    }
+
+    /// Stage "obstacles", geometric channel: clears `report`, then fills its gap and
+    /// its geometric obstacles (unranked). `floor` must have been updated on `frame`.
+    pub fn geometric(
+        &mut self,
+        frame: &RgbdFrame,
+        floor: &FloorModel,
+        report: &mut ObstacleReport,
+    ) -> Result<()> {
+        report.clear();
+        self.check_frame(frame)?;
+        let p = &self.params;
+        let (w, c0, c1) = (self.width, self.c0, self.c1);
+        let cw = c1 - c0;
+        let mid = (c0 + c1) / 2;
+        let (mut sl, mut nl, mut sr, mut nr) = (0.0f64, 0u32, 0.0f64, 0u32);
+        for (r, mrow) in self.mask.chunks_exact_mut(cw).enumerate() {
+            let row = &frame.depth_m[r * w + c0..r * w + c1];
+            let thr = match (floor.row_depth_m(r), floor.row_mad_m(r)) {
+                (Some(g), Some(mad)) => g - (p.k_mad * mad + p.obstacle_margin_m),
+                _ => f32::NEG_INFINITY, // no floor model for this row: no candidate
+            };
+            let (mut s, mut n) = (0.0f32, 0u32);
+            for (x, (&z, m)) in row.iter().zip(mrow.iter_mut()).enumerate() {
+                let valid = is_valid_depth(z);
+                *m = if valid && z < thr { 255 } else { 0 };
+                if valid {
+                    s += z;
+                    n += 1;
+                }
+                if c0 + x + 1 == mid {
+                    sl += s as f64;
+                    nl += n;
+                    (s, n) = (0.0, 0);
+                }
+            }
+            sr += s as f64;
+            nr += n;
+        }
+        report.gap = DepthGap {
+            left_m: (nl > 0).then(|| (sl / nl as f64) as f32),
+            right_m: (nr > 0).then(|| (sr / nr as f64) as f32),
+        };
+        report.floor_ready = floor.ready(p);
+        let h = self.height;
+        self.cc.label(&self.mask, cw, h)?;
+        self.cur.clear();
+        for s in self.cc.stats() {
+            if s.area_px < p.obstacle_min_area_px {
+                continue;
+            }
+            self.scratch.clear();
+            let depth = &frame.depth_m;
+            let scratch = &mut self.scratch;
+            self.cc.for_each_run(s.label, |y, x0, x1| {
+                let row = &depth[y * w + c0 + x0..y * w + c0 + x1];
+                scratch.extend(row.iter().map(|z| z.to_bits()));
+            });
+            let Some(dist) = median_bits(&mut self.scratch) else {
+                continue;
+            };
+            let width_m = s.bbox.width as f32 * dist / self.fx;
+            let height_m = s.bbox.height as f32 * dist / self.fy;
+            if width_m < p.obstacle_min_size_m || height_m < p.obstacle_min_size_m {
+                continue;
+            }
+            let bbox = PixelBox {
+                x0: (s.bbox.x as usize + c0) as f32,
+                y0: s.bbox.y as f32,
+                x1: (s.bbox.x + s.bbox.width) as f32 + c0 as f32,
+                y1: (s.bbox.y + s.bbox.height) as f32,
+            };
+            let age = 1 + self
+                .prev
+                .iter()
+                .filter(|t| overlaps(&t.bbox, &bbox))
+                .map(|t| t.age)
+                .max()
+                .unwrap_or(0);
+            self.cur.push(Track { bbox, age });
+            report.geometric_candidates += 1;
+            if age >= p.obstacle_persist_frames && report.floor_ready {
+                report.obstacles.push(Obstacle {
+                    distance_m: dist,
+                    bbox,
+                    centroid_px: [s.centroid[0] as f32 + c0 as f32, s.centroid[1] as f32],
+                    area_px: s.area_px,
+                    width_m,
+                    height_m,
+                    source: ObstacleSource::Geometric,
+                });
+            }
+        }
+        std::mem::swap(&mut self.prev, &mut self.cur);
+        Ok(())
+    }
+}

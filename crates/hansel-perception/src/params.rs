@@ -1,0 +1,330 @@
+//! `PerceptionParams`: every constant of the line tracker and the obstacle detector, with
+//! the paper's Table "params" as the default. Where the paper is silent the value is the
+//! reference implementation's (`shared/reference/tick.py`, `Params`), and the field says
+//! so. [`TrackerMode`] carries the per-frame recovery relaxation that the controller
+//! decides (Algorithm "recovery").
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{PerceptionError, Result};
+
+/// What the controller is doing, as far as perception cares.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TrackerMode {
+    /// Nominal following: h* adapts (Eq. ema), nominal thresholds.
+    #[default]
+    Normal,
+    /// Stage 1/2 of recovery: h* is held, and the detection criteria are relaxed
+    /// (delta_h + 8, floor tolerance + 0.02 m, gradient ceiling lifted).
+    Recovery,
+    /// The 0.8 s "post-recovery relax" window: relaxed thresholds, h* adapts again.
+    PostRecoveryRelaxed,
+}
+
+impl TrackerMode {
+    /// True when the relaxed detection criteria apply.
+    pub fn relaxed(self) -> bool {
+        !matches!(self, TrackerMode::Normal)
+    }
+    /// True when h* must be held at its latest value.
+    pub fn hue_frozen(self) -> bool {
+        matches!(self, TrackerMode::Recovery)
+    }
+}
+
+/// Every perception constant. `Default` is the paper's profile.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PerceptionParams {
+    // ---- hue model (Eq. ema)
+    /// EMA weight alpha of h* (paper: "alpha controls the adaptation rate"; reference 0.1).
+    pub hue_alpha: f32,
+    /// Colour band half-width delta_h in OpenCV hue units (0..179) (reference 10).
+    pub delta_h: f32,
+    /// Saturation floor of the colour masks (reference 80).
+    pub s_min: u8,
+    /// Value floor of the colour masks (reference 60).
+    pub v_min: u8,
+    /// Seed region: the bottom `seed_rows` rows ... (reference 40).
+    pub seed_rows: u32,
+    /// ... and columns `w/2 - seed_half_width_px .. w/2 + seed_half_width_px` (reference 40).
+    pub seed_half_width_px: u32,
+    /// Saturated seed pixels needed to (re)estimate h* (reference 50).
+    pub seed_min_px: u32,
+
+    // ---- floor model (Eq. row_ema, plane fit, floor gate)
+    /// alpha_g, EMA weight of the per-row floor depth (paper 0.05).
+    pub floor_alpha: f32,
+    /// Frames before the floor model is trusted for obstacles (paper 20).
+    pub floor_warmup_frames: u32,
+    /// SVD plane fit cadence in frames (paper 3).
+    pub plane_every_frames: u32,
+    /// tau: plane-fit candidates lie within this of the row model, metres (reference 0.03).
+    pub plane_tau_m: f32,
+    /// Candidates are subsampled by a uniform stride to at most this many (reference 4000).
+    pub plane_max_points: u32,
+    /// Fewer candidates than this keep the previous plane (reference 100).
+    pub plane_min_points: u32,
+    /// Floor gate: |plane residual| below this, metres (paper 0.02).
+    pub floor_residual_m: f32,
+    /// Floor gate: |d depth / d row| below this, metres per row (paper 0.04).
+    pub floor_gradient_max_m_per_row: f32,
+    /// Row median and MAD are taken over every `row_stats_column_stride`-th column. 1 is
+    /// the reference exactly; the default 2 halves the floor stage's dominant cost (a
+    /// selection per row) and, as g_r is an EMA of the medians, changes the model by
+    /// far less than the depth noise. Not in the paper or the reference.
+    pub row_stats_column_stride: u32,
+    /// A row with at most this fraction of valid depths is "depth-blind" (the floor is
+    /// nearer than the sensor's range, or the row dropped out): there the floor gate
+    /// passes, so colour alone decides. Not in the paper or the reference (0.05).
+    pub blind_row_max_valid_fraction: f32,
+
+    // ---- masks (Eq. mask) and the far field
+    /// Median blur aperture (reference 5; odd, 1..=15).
+    pub median_ksize: u32,
+    /// Near blobs below this area hand over to the far field, px (paper 500).
+    pub near_min_area_px: u32,
+    /// Fixed far-field hue band, OpenCV units (reference 15..=40).
+    pub far_hue_lo: u8,
+    pub far_hue_hi: u8,
+    /// Far blobs below this area mean the line is lost, px (reference 50).
+    pub far_min_area_px: u32,
+
+    // ---- recovery relaxations and the confirmation test (Algorithm "recovery")
+    /// delta_h += this in relaxed modes (paper 8).
+    pub recovery_delta_h_extra: f32,
+    /// Floor residual tolerance += this in relaxed modes, metres (paper 0.02).
+    pub recovery_residual_extra_m: f32,
+    /// In relaxed modes the gradient ceiling is lifted (paper: "lifted").
+    pub recovery_lift_gradient: bool,
+    /// Confirmation (a): near blob area at least this, px (paper 900).
+    pub confirm_min_area_px: u32,
+    /// Confirmation (b): the near blob's centroid row is below this fraction of the
+    /// image height, i.e. `cy > frac * h` in image rows (paper 0.45).
+    pub confirm_centroid_below_frac: f32,
+
+    // ---- geometric obstacles
+    /// k_mad (paper 2.0).
+    pub k_mad: f32,
+    /// tau_margin, metres (paper 0.05).
+    pub obstacle_margin_m: f32,
+    /// Minimum blob area, px (paper 140).
+    pub obstacle_min_area_px: u32,
+    /// Minimum blob width and height in metres at its median depth (paper 0.03).
+    pub obstacle_min_size_m: f32,
+    /// Consecutive frames a blob must persist (paper 2).
+    pub obstacle_persist_frames: u32,
+    /// Corridor width as a fraction of the image width, centred (paper: half).
+    pub corridor_width_frac: f32,
+}
+
+impl Default for PerceptionParams {
+    fn default() -> Self {
+        PerceptionParams {
+            hue_alpha: 0.1,
+            delta_h: 10.0,
+            s_min: 80,
+            v_min: 60,
+            seed_rows: 40,
+            seed_half_width_px: 40,
+            seed_min_px: 50,
+            floor_alpha: 0.05,
+            floor_warmup_frames: 20,
+            plane_every_frames: 3,
+            plane_tau_m: 0.03,
+            plane_max_points: 4000,
+            plane_min_points: 100,
+            floor_residual_m: 0.02,
+            floor_gradient_max_m_per_row: 0.04,
+            row_stats_column_stride: 2,
+            blind_row_max_valid_fraction: 0.05,
+            median_ksize: 5,
+            near_min_area_px: 500,
+            far_hue_lo: 15,
+            far_hue_hi: 40,
+            far_min_area_px: 50,
+            recovery_delta_h_extra: 8.0,
+            recovery_residual_extra_m: 0.02,
+            recovery_lift_gradient: true,
+            confirm_min_area_px: 900,
+            confirm_centroid_below_frac: 0.45,
+            k_mad: 2.0,
+            obstacle_margin_m: 0.05,
+            obstacle_min_area_px: 140,
+            obstacle_min_size_m: 0.03,
+            obstacle_persist_frames: 2,
+            corridor_width_frac: 0.5,
+        }
+    }
+}
+
+fn check(ok: bool, name: &'static str, why: impl FnOnce() -> String) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(PerceptionError::Param { name, why: why() })
+    }
+}
+
+fn unit(x: f32) -> bool {
+    x.is_finite() && x > 0.0 && x <= 1.0
+}
+
+fn non_neg(x: f32) -> bool {
+    x.is_finite() && x >= 0.0
+}
+
+impl PerceptionParams {
+    /// Checks every field's range; the tracker and detector refuse invalid parameters.
+    pub fn validate(&self) -> Result<()> {
+        let p = self;
+        check(unit(p.hue_alpha), "hue_alpha", || {
+            format!("{} not in (0, 1]", p.hue_alpha)
+        })?;
+        check(
+            p.delta_h.is_finite() && (0.0..90.0).contains(&p.delta_h),
+            "delta_h",
+            || format!("{} not in [0, 90)", p.delta_h),
+        )?;
+        check(
+            p.seed_rows > 0 && p.seed_half_width_px > 0,
+            "seed_rows",
+            || "seed region must not be empty".into(),
+        )?;
+        check(unit(p.floor_alpha), "floor_alpha", || {
+            format!("{} not in (0, 1]", p.floor_alpha)
+        })?;
+        check(p.plane_every_frames > 0, "plane_every_frames", || {
+            "must be positive".into()
+        })?;
+        check(
+            p.plane_tau_m.is_finite() && p.plane_tau_m > 0.0,
+            "plane_tau_m",
+            || format!("{} must be positive", p.plane_tau_m),
+        )?;
+        check(
+            p.plane_min_points >= 3 && p.plane_max_points >= p.plane_min_points,
+            "plane_max_points",
+            || {
+                format!(
+                    "need 3 <= plane_min_points ({}) <= plane_max_points ({})",
+                    p.plane_min_points, p.plane_max_points
+                )
+            },
+        )?;
+        check(
+            p.floor_residual_m.is_finite() && p.floor_residual_m > 0.0,
+            "floor_residual_m",
+            || format!("{} must be positive", p.floor_residual_m),
+        )?;
+        check(
+            p.floor_gradient_max_m_per_row.is_finite() && p.floor_gradient_max_m_per_row > 0.0,
+            "floor_gradient_max_m_per_row",
+            || format!("{} must be positive", p.floor_gradient_max_m_per_row),
+        )?;
+        check(
+            p.blind_row_max_valid_fraction.is_finite()
+                && (0.0..1.0).contains(&p.blind_row_max_valid_fraction),
+            "blind_row_max_valid_fraction",
+            || format!("{} not in [0, 1)", p.blind_row_max_valid_fraction),
+        )?;
+        check(
+            (1..=16).contains(&p.row_stats_column_stride),
+            "row_stats_column_stride",
+            || format!("{} not in 1..=16", p.row_stats_column_stride),
+        )?;
+        check(
+            p.median_ksize % 2 == 1 && p.median_ksize <= 15,
+            "median_ksize",
+            || format!("{} must be odd and at most 15", p.median_ksize),
+        )?;
+        check(
+            p.far_hue_lo <= p.far_hue_hi && p.far_hue_hi <= 179,
+            "far_hue_hi",
+            || {
+                format!(
+                    "band {}..={} must satisfy lo <= hi <= 179",
+                    p.far_hue_lo, p.far_hue_hi
+                )
+            },
+        )?;
+        check(
+            p.recovery_delta_h_extra.is_finite()
+                && p.recovery_delta_h_extra >= 0.0
+                && p.delta_h + p.recovery_delta_h_extra < 90.0,
+            "recovery_delta_h_extra",
+            || {
+                format!(
+                    "{} must be >= 0 with delta_h + extra < 90",
+                    p.recovery_delta_h_extra
+                )
+            },
+        )?;
+        check(
+            non_neg(p.recovery_residual_extra_m),
+            "recovery_residual_extra_m",
+            || format!("{} must be >= 0", p.recovery_residual_extra_m),
+        )?;
+        check(
+            unit(p.confirm_centroid_below_frac),
+            "confirm_centroid_below_frac",
+            || format!("{} not in (0, 1]", p.confirm_centroid_below_frac),
+        )?;
+        check(non_neg(p.k_mad), "k_mad", || {
+            format!("{} must be >= 0", p.k_mad)
+        })?;
+        check(non_neg(p.obstacle_margin_m), "obstacle_margin_m", || {
+            format!("{} must be >= 0", p.obstacle_margin_m)
+        })?;
+        check(
+            non_neg(p.obstacle_min_size_m),
+            "obstacle_min_size_m",
+            || format!("{} must be >= 0", p.obstacle_min_size_m),
+        )?;
+        check(
+            p.obstacle_persist_frames >= 1,
+            "obstacle_persist_frames",
+            || "must be at least 1".into(),
+        )?;
+        check(unit(p.corridor_width_frac), "corridor_width_frac", || {
+            format!("{} not in (0, 1]", p.corridor_width_frac)
+        })?;
+        Ok(())
+    }
+
+    /// The hue half-width in force in `mode`.
+    pub fn delta_h_for(&self, mode: TrackerMode) -> f32 {
+        if mode.relaxed() {
+            self.delta_h + self.recovery_delta_h_extra
+        } else {
+            self.delta_h
+        }
+    }
+
+    /// The floor gate's thresholds in force in `mode`.
+    pub fn floor_gate_for(&self, mode: TrackerMode) -> FloorGate {
+        if mode.relaxed() {
+            FloorGate {
+                residual_m: self.floor_residual_m + self.recovery_residual_extra_m,
+                gradient_max_m_per_row: if self.recovery_lift_gradient {
+                    f32::INFINITY
+                } else {
+                    self.floor_gradient_max_m_per_row
+                },
+            }
+        } else {
+            FloorGate {
+                residual_m: self.floor_residual_m,
+                gradient_max_m_per_row: self.floor_gradient_max_m_per_row,
+            }
+        }
+    }
+}
+
+/// Thresholds of the floor gate for one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorGate {
+    pub residual_m: f32,
+    /// `INFINITY` when the ceiling is lifted.
+    pub gradient_max_m_per_row: f32,
+}
