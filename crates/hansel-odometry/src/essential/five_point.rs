@@ -1,0 +1,282 @@
+//! The five-point essential matrix in RANSAC (Nister 2004), scored by MSAC and refitted
+//! on its inliers.
+//!
+//! Minimal solver: kornia-3d 0.2.0 `essential_5pt` (Nister / Stewenius, up to ten E
+//! from five normalised correspondences). Around it, our own loop, because kornia's
+//! `ransac_essential_5pt` keeps inexact models (8 deg translation error measured on
+//! clean data):
+//! 1. Seeded samples of five distinct correspondences (hansel_core's xoshiro `Rng`).
+//! 2. MSAC score (Torr and Zisserman 2000, Eq. "MSAC"): sum_i min(d_i^2, tau^2), d_i the
+//!    Sampson distance; the lowest cost wins. OpenCV's `findEssentialMat(RANSAC)`
+//!    counts inliers d_i^2 <= tau^2 instead; both use tau = threshold_px / mean focal.
+//! 3. OpenCV's adaptive iteration count (`RANSACUpdateNumIters`):
+//!    k = log(1 - p) / log(1 - w^5), w the best inlier ratio, capped at `max_iters`.
+//! 4. `recoverPose` (cheirality) picks one of the four (R, t) of the best E.
+//! 5. Refit: Levenberg-Marquardt on the Sampson distances of the inliers over the five
+//!    degrees of freedom of E = [t]x R (R = R0 exp([w]x), t on the unit sphere), then the
+//!    inlier set and cheirality are recomputed.
+
+use hansel_core::nalgebra::{Matrix3, Rotation3, SVector, Vector2, Vector3};
+use hansel_core::rng::Rng;
+use kornia_algebra::Vec2F64;
+
+use super::{recover_pose, sampson, skew};
+use crate::optim::Lm;
+
+/// RANSAC settings; `threshold` is in normalised image units.
+#[derive(Clone, Copy, Debug)]
+pub struct RansacConfig {
+    pub threshold: f64,
+    pub confidence: f64,
+    pub max_iters: usize,
+    pub refine: bool,
+}
+
+/// A five-point result: the chosen (R, t) (|t| = 1, X2 = R X1 + t), its inlier mask
+/// (epipolar inliers in front of both cameras) and count.
+#[derive(Clone, Debug)]
+pub struct EssentialEstimate {
+    pub e: Matrix3<f64>,
+    pub r: Matrix3<f64>,
+    pub t: Vector3<f64>,
+    pub inliers: usize,
+    pub iterations: usize,
+}
+
+/// OpenCV's `RANSACUpdateNumIters`.
+pub fn ransac_iterations(
+    confidence: f64,
+    outlier_ratio: f64,
+    sample: i32,
+    max_iters: usize,
+) -> usize {
+    let p = confidence.clamp(0.0, 1.0);
+    let ep = outlier_ratio.clamp(0.0, 1.0);
+    let num = (1.0 - p).max(f64::MIN_POSITIVE).ln();
+    let denom = 1.0 - (1.0 - ep).powi(sample);
+    if denom < f64::MIN_POSITIVE {
+        return 0;
+    }
+    let denom = denom.ln();
+    if denom >= 0.0 || -num >= max_iters as f64 * (-denom) {
+        max_iters
+    } else {
+        (num / denom).round() as usize
+    }
+}
+
+/// Draws `k` distinct indices below `n` (n >= k) into `out`.
+pub(crate) fn sample_distinct(rng: &mut Rng, n: usize, k: usize, out: &mut [usize]) {
+    let mut filled = 0;
+    while filled < k {
+        let c = rng.below(n as u64) as usize;
+        if !out[..filled].contains(&c) {
+            out[filled] = c;
+            filled += 1;
+        }
+    }
+}
+
+#[inline]
+fn msac_cost(
+    e: &Matrix3<f64>,
+    x1: &[Vector2<f64>],
+    x2: &[Vector2<f64>],
+    t2: f64,
+    bound: f64,
+) -> (f64, usize) {
+    let mut cost = 0.0;
+    let mut n = 0;
+    for i in 0..x1.len() {
+        let d = sampson(e, &x1[i], &x2[i]);
+        let d2 = d * d;
+        if d2 <= t2 {
+            cost += d2;
+            n += 1;
+        } else {
+            cost += t2;
+        }
+        if cost > bound {
+            break;
+        }
+    }
+    (cost, n)
+}
+
+fn essential_from(
+    r0: &Matrix3<f64>,
+    t0: &Vector3<f64>,
+    p: &SVector<f64, 5>,
+) -> (Matrix3<f64>, Vector3<f64>, Matrix3<f64>) {
+    let r = r0 * Rotation3::new(Vector3::new(p[0], p[1], p[2])).matrix();
+    // Tangent basis of the unit sphere at t0.
+    let a = if t0.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let b1 = t0.cross(&a).normalize();
+    let b2 = t0.cross(&b1);
+    let t = (t0 + b1 * p[3] + b2 * p[4]).normalize();
+    (skew(&t) * r, t, r)
+}
+
+/// Five-point MSAC over the correspondences x1 (previous) <-> x2 (current), normalised
+/// coordinates. `inlier` receives the final mask. `None` with fewer than five
+/// correspondences or when no sample gives a model.
+pub fn estimate(
+    x1: &[Vector2<f64>],
+    x2: &[Vector2<f64>],
+    cfg: &RansacConfig,
+    rng: &mut Rng,
+    lm: &mut Lm,
+    inlier: &mut Vec<bool>,
+) -> Option<EssentialEstimate> {
+    let n = x1.len().min(x2.len());
+    inlier.clear();
+    inlier.resize(n, false);
+    if n < 5 {
+        return None;
+    }
+    let t2 = cfg.threshold * cfg.threshold;
+    let mut best: Option<(Matrix3<f64>, f64, usize)> = None;
+    let mut niters = cfg.max_iters;
+    let mut it = 0;
+    let mut idx = [0usize; 5];
+    while it < niters {
+        it += 1;
+        sample_distinct(rng, n, 5, &mut idx);
+        let s1: [Vec2F64; 5] = std::array::from_fn(|k| Vec2F64::new(x1[idx[k]].x, x1[idx[k]].y));
+        let s2: [Vec2F64; 5] = std::array::from_fn(|k| Vec2F64::new(x2[idx[k]].x, x2[idx[k]].y));
+        for em in kornia_3d::pose::essential_5pt(&s1, &s2) {
+            let cols: [f64; 9] = em.into();
+            let e = Matrix3::from_column_slice(&cols);
+            if !e.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let bound = best.as_ref().map_or(f64::INFINITY, |b| b.1);
+            let (cost, cnt) = msac_cost(&e, x1, x2, t2, bound);
+            if cost < bound {
+                best = Some((e, cost, cnt));
+                niters = ransac_iterations(
+                    cfg.confidence,
+                    (n - cnt) as f64 / n as f64,
+                    5,
+                    cfg.max_iters,
+                );
+            }
+        }
+    }
+    let (e, _, _) = best?;
+    for i in 0..n {
+        let d = sampson(&e, &x1[i], &x2[i]);
+        inlier[i] = d * d <= t2;
+    }
+    let (mut r, mut t, mut count) = recover_pose(&e, x1, x2, inlier)?;
+    let mut e_out = skew(&t) * r;
+    if cfg.refine && count >= 6 {
+        let (r0, t0) = (r, t);
+        let sel: Vec<usize> = (0..n).filter(|&i| inlier[i]).collect();
+        let (p, _) = lm.minimise(SVector::<f64, 5>::zeros(), 10, |p, res| {
+            let (e, _, _) = essential_from(&r0, &t0, p);
+            res.extend(sel.iter().map(|&i| sampson(&e, &x1[i], &x2[i])));
+        });
+        let (e2, _, _) = essential_from(&r0, &t0, &p);
+        for i in 0..n {
+            let d = sampson(&e2, &x1[i], &x2[i]);
+            inlier[i] = d * d <= t2;
+        }
+        if let Some((rr, tt, c)) = recover_pose(&e2, x1, x2, inlier) {
+            r = rr;
+            t = tt;
+            count = c;
+            e_out = e2;
+        }
+    }
+    Some(EssentialEstimate {
+        e: e_out,
+        r,
+        t,
+        inliers: count,
+        iterations: it,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A general 3D scene, 10 % gross outliers, 0.3 px noise at f = 600.
+    #[test]
+    fn recovers_motion_of_a_noisy_scene_with_outliers() {
+        let mut rng = Rng::new(11);
+        let r = *Rotation3::from_euler_angles(0.02, 0.08, -0.03).matrix();
+        let t = Vector3::new(0.2, 0.05, 1.0).normalize();
+        let (mut x1, mut x2) = (vec![], vec![]);
+        for i in 0..200 {
+            let p = Vector3::new(
+                rng.range(-2.0, 2.0),
+                rng.range(-1.5, 1.5),
+                rng.range(3.0, 8.0),
+            );
+            let q = r * p + t * 0.3;
+            let n = 0.3 / 600.0;
+            x1.push(Vector2::new(
+                p.x / p.z + n * rng.gaussian(),
+                p.y / p.z + n * rng.gaussian(),
+            ));
+            if i % 10 == 0 {
+                x2.push(Vector2::new(rng.range(-0.5, 0.5), rng.range(-0.4, 0.4)));
+            } else {
+                x2.push(Vector2::new(
+                    q.x / q.z + n * rng.gaussian(),
+                    q.y / q.z + n * rng.gaussian(),
+                ));
+            }
+        }
+        let cfg = RansacConfig {
+            threshold: 1.0 / 600.0,
+            confidence: 0.999,
+            max_iters: 1000,
+            refine: true,
+        };
+        let mut inl = vec![];
+        let est = estimate(
+            &x1,
+            &x2,
+            &cfg,
+            &mut Rng::new(1),
+            &mut Lm::default(),
+            &mut inl,
+        )
+        .unwrap();
+        let dir_err = est.t.dot(&t).clamp(-1.0, 1.0).acos().to_degrees();
+        let rot_err = Rotation3::from_matrix_unchecked(est.r.transpose() * r)
+            .angle()
+            .to_degrees();
+        assert!(dir_err < 1.0, "direction error {dir_err} deg");
+        assert!(rot_err < 0.05, "rotation error {rot_err} deg");
+        assert!(est.inliers >= 170 && est.inliers <= 182, "{}", est.inliers);
+        assert!((0..200).step_by(10).all(|i| !inl[i]));
+        // Same seed, same answer.
+        let again = estimate(
+            &x1,
+            &x2,
+            &cfg,
+            &mut Rng::new(1),
+            &mut Lm::default(),
+            &mut inl,
+        )
+        .unwrap();
+        assert_eq!(again.t, est.t);
+        assert!(estimate(
+            &x1[..4],
+            &x2[..4],
+            &cfg,
+            &mut Rng::new(1),
+            &mut Lm::default(),
+            &mut inl
+        )
+        .is_none());
+    }
+}

@@ -1,0 +1,379 @@
+//! Shi-Tomasi "good features to track" (Shi and Tomasi 1994), the paper's corner
+//! detector (VO step (i)).
+//!
+//! Algorithm, as OpenCV's `goodFeaturesToTrack(max_corners, quality, min_distance)`
+//! with its defaults (`blockSize = 3`, `ksize = 3`, no Harris, no sub-pixel step):
+//! 1. Sobel derivatives Ix, Iy (3 x 3, BORDER_REFLECT_101).
+//! 2. Structure tensor M = sum over a 3 x 3 block of [Ix^2, IxIy; IxIy, Iy^2]
+//!    (unnormalised box filter, BORDER_REFLECT_101).
+//! 3. Response (Eq. "Shi-Tomasi"): lambda_min(M) = (a + c)/2 - sqrt(((a - c)/2)^2 + b^2).
+//! 4. Keep pixels with lambda_min > quality * max(lambda_min) that are 3 x 3 local maxima
+//!    (OpenCV: threshold TOZERO, dilate, compare), excluding the 1-pixel image border.
+//! 5. Sort by response, strongest first (ties: larger pixel index first, as OpenCV's
+//!    `greaterThanPtr`), then greedily accept corners at least `min_distance` from every
+//!    accepted one (a grid of `min_distance` cells), up to `max_corners`.
+//!
+//! Parity: derivatives and block sums are exact integers here, where OpenCV uses
+//! floats scaled by 1/(12 * 255); the scale cancels in the relative quality threshold,
+//! so the same corners come out up to float rounding of near-ties.
+//!
+//! Why not kornia's `gftt_response`: it allocates nine full-size f32 images per call,
+//! runs through rayon, and uses a box window without OpenCV's border rule; this kernel
+//! is a few integer passes over buffers that the detector owns (see `benches/vo_step.rs`).
+
+use super::{Corner, GrayImage};
+
+/// A reusable Shi-Tomasi detector: all buffers are owned and kept between frames.
+/// Rows are streamed: three rows of block sums are kept, the response image is full.
+#[derive(Clone, Debug, Default)]
+pub struct Gftt {
+    width: usize,
+    height: usize,
+    /// Ix^2, IxIy, Iy^2 of one row (scratch).
+    row_a: Vec<i32>,
+    row_b: Vec<i32>,
+    row_c: Vec<i32>,
+    /// Horizontal 3-sums of the products for three rows (slot = row % 3).
+    sa: Vec<i32>,
+    sb: Vec<i32>,
+    sc: Vec<i32>,
+    slot_row: [usize; 3],
+    /// lambda_min per pixel.
+    eig: Vec<f32>,
+    candidates: Vec<(f32, u32)>,
+    cell_head: Vec<i32>,
+    cell_next: Vec<i32>,
+}
+
+#[inline]
+fn reflect101(i: isize, n: usize) -> usize {
+    // n >= 2 is guaranteed by the caller.
+    if i < 0 {
+        (-i) as usize
+    } else if i as usize >= n {
+        2 * n - 2 - i as usize
+    } else {
+        i as usize
+    }
+}
+
+impl Gftt {
+    pub fn new() -> Gftt {
+        Gftt::default()
+    }
+
+    fn resize(&mut self, w: usize, h: usize) {
+        if (self.width, self.height) == (w, h) && self.eig.len() == w * h {
+            return;
+        }
+        self.width = w;
+        self.height = h;
+        self.row_a = vec![0; w];
+        self.row_b = vec![0; w];
+        self.row_c = vec![0; w];
+        self.sa = vec![0; 3 * w];
+        self.sb = vec![0; 3 * w];
+        self.sc = vec![0; 3 * w];
+        self.eig = vec![0.0; w * h];
+    }
+
+    /// The Shi-Tomasi response of the last [`Gftt::detect`] call (row-major).
+    pub fn response(&self) -> &[f32] {
+        &self.eig
+    }
+
+    /// Detects up to `max_corners` corners into `out` (cleared first), strongest first.
+    /// Images smaller than 3 x 3 give no corners.
+    pub fn detect(
+        &mut self,
+        img: &GrayImage,
+        max_corners: usize,
+        quality: f32,
+        min_distance: f32,
+        out: &mut Vec<Corner>,
+    ) {
+        out.clear();
+        let (w, h) = (img.width, img.height);
+        if w < 3 || h < 3 || img.data.len() != w * h || max_corners == 0 {
+            return;
+        }
+        self.resize(w, h);
+        self.structure_tensor_response(img);
+        self.select(max_corners, quality, min_distance, out);
+    }
+
+    /// Sobel derivatives of image row `r`, their products and the products' horizontal
+    /// 3-sums, into slot `r % 3`.
+    #[inline(always)]
+    fn product_row(&mut self, src: &[u8], r: usize) {
+        let (w, h) = (self.width, self.height);
+        let up = &src[reflect101(r as isize - 1, h) * w..][..w];
+        let mid = &src[r * w..][..w];
+        let dn = &src[reflect101(r as isize + 1, h) * w..][..w];
+        let (ra, rb, rc) = (
+            &mut self.row_a[..w],
+            &mut self.row_b[..w],
+            &mut self.row_c[..w],
+        );
+        for x in 1..w - 1 {
+            let ix = (up[x + 1] as i32 - up[x - 1] as i32)
+                + 2 * (mid[x + 1] as i32 - mid[x - 1] as i32)
+                + (dn[x + 1] as i32 - dn[x - 1] as i32);
+            let iy = (dn[x - 1] as i32 + 2 * dn[x] as i32 + dn[x + 1] as i32)
+                - (up[x - 1] as i32 + 2 * up[x] as i32 + up[x + 1] as i32);
+            ra[x] = ix * ix;
+            rb[x] = ix * iy;
+            rc[x] = iy * iy;
+        }
+        // Columns 0 and w - 1 (BORDER_REFLECT_101: I[-1] = I[1]): Ix = 0.
+        for (x, n) in [(0usize, 1usize), (w - 1, w - 2)] {
+            let iy = 2 * (dn[n] as i32 + dn[x] as i32) - 2 * (up[n] as i32 + up[x] as i32);
+            ra[x] = 0;
+            rb[x] = 0;
+            rc[x] = iy * iy;
+        }
+        let slot = r % 3;
+        self.slot_row[slot] = r;
+        for (row, dst) in [
+            (&*ra, &mut self.sa),
+            (&*rb, &mut self.sb),
+            (&*rc, &mut self.sc),
+        ] {
+            let d = &mut dst[slot * w..][..w];
+            for x in 1..w - 1 {
+                d[x] = row[x - 1] + row[x] + row[x + 1];
+            }
+            d[0] = 2 * row[1] + row[0];
+            d[w - 1] = 2 * row[w - 2] + row[w - 1];
+        }
+    }
+
+    /// Runs the response kernel compiled for AVX2 when the CPU has it (same integer
+    /// arithmetic and the same f32 operations, so the same result), else portable.
+    fn structure_tensor_response(&mut self, img: &GrayImage) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.response_avx2(img) };
+                return;
+            }
+        }
+        self.response_impl(img)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn response_avx2(&mut self, img: &GrayImage) {
+        self.response_impl(img)
+    }
+
+    #[inline(always)]
+    fn response_impl(&mut self, img: &GrayImage) {
+        let (w, h) = (self.width, self.height);
+        let src = &img.data;
+        self.slot_row = [usize::MAX; 3];
+        for y in 0..h {
+            let rows = [
+                reflect101(y as isize - 1, h),
+                y,
+                reflect101(y as isize + 1, h),
+            ];
+            for &r in &rows {
+                if self.slot_row[r % 3] != r {
+                    self.product_row(src, r);
+                }
+            }
+            let [m, c, p] = rows.map(|r| (r % 3) * w);
+            let e = &mut self.eig[y * w..][..w];
+            let (am, ac, ap) = (&self.sa[m..][..w], &self.sa[c..][..w], &self.sa[p..][..w]);
+            let (bm, bc, bp) = (&self.sb[m..][..w], &self.sb[c..][..w], &self.sb[p..][..w]);
+            let (cm, cc, cp) = (&self.sc[m..][..w], &self.sc[c..][..w], &self.sc[p..][..w]);
+            // Eq. "Shi-Tomasi" with OpenCV's halving: a = A/2, c = C/2,
+            // lambda_min = (a + c) - sqrt((a - c)^2 + B^2).
+            for x in 0..w {
+                let a = (am[x] + ac[x] + ap[x]) as f32 * 0.5;
+                let b = (bm[x] + bc[x] + bp[x]) as f32;
+                let c = (cm[x] + cc[x] + cp[x]) as f32 * 0.5;
+                e[x] = (a + c) - ((a - c) * (a - c) + b * b).sqrt();
+            }
+        }
+    }
+
+    fn select(
+        &mut self,
+        max_corners: usize,
+        quality: f32,
+        min_distance: f32,
+        out: &mut Vec<Corner>,
+    ) {
+        let (w, h) = (self.width, self.height);
+        let eig = &self.eig;
+        let max = eig.iter().copied().fold(0.0f32, f32::max);
+        if max <= 0.0 {
+            return;
+        }
+        let thresh = max * quality;
+        self.candidates.clear();
+        for y in 1..h - 1 {
+            let row = &eig[y * w..(y + 1) * w];
+            for x in 1..w - 1 {
+                let v = row[x];
+                if v <= thresh {
+                    continue;
+                }
+                let up = &eig[(y - 1) * w + x - 1..(y - 1) * w + x + 2];
+                let dn = &eig[(y + 1) * w + x - 1..(y + 1) * w + x + 2];
+                if v >= row[x - 1]
+                    && v >= row[x + 1]
+                    && up.iter().all(|&u| v >= u)
+                    && dn.iter().all(|&u| v >= u)
+                {
+                    self.candidates.push((v, (y * w + x) as u32));
+                }
+            }
+        }
+        // Strongest first, ties by larger index (a total order, so the result does not
+        // depend on the sort). Only the head that the greedy pass can consume is
+        // sorted at first: the rest is sorted only if the head runs out.
+        let order = |a: &(f32, u32), b: &(f32, u32)| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1));
+        let head = (16 * max_corners).max(1024);
+        let sorted_head = if self.candidates.len() > head {
+            self.candidates.select_nth_unstable_by(head, order);
+            self.candidates[..head].sort_unstable_by(order);
+            head
+        } else {
+            self.candidates.sort_unstable_by(order);
+            self.candidates.len()
+        };
+
+        if min_distance < 1.0 {
+            out.extend(
+                self.candidates
+                    .iter()
+                    .take(max_corners)
+                    .map(|&(v, i)| Corner {
+                        x: (i as usize % w) as f32,
+                        y: (i as usize / w) as f32,
+                        response: v,
+                    }),
+            );
+            return;
+        }
+        // Minimum-distance rule on a grid of min_distance cells: a conflicting corner is
+        // at most one cell away.
+        let cell = min_distance as usize;
+        let gw = w.div_ceil(cell);
+        let gh = h.div_ceil(cell);
+        self.cell_head.clear();
+        self.cell_head.resize(gw * gh, -1);
+        self.cell_next.clear();
+        let md2 = min_distance * min_distance;
+        for k in 0..self.candidates.len() {
+            if k == sorted_head {
+                self.candidates[sorted_head..].sort_unstable_by(order);
+            }
+            let (v, i) = self.candidates[k];
+            let (x, y) = ((i as usize % w), (i as usize / w));
+            let (cx, cy) = (x / cell, y / cell);
+            let mut ok = true;
+            'cells: for gy in cy.saturating_sub(1)..(cy + 2).min(gh) {
+                for gx in cx.saturating_sub(1)..(cx + 2).min(gw) {
+                    let mut k = self.cell_head[gy * gw + gx];
+                    while k >= 0 {
+                        let c = &out[k as usize];
+                        let (dx, dy) = (c.x - x as f32, c.y - y as f32);
+                        if dx * dx + dy * dy < md2 {
+                            ok = false;
+                            break 'cells;
+                        }
+                        k = self.cell_next[k as usize];
+                    }
+                }
+            }
+            if ok {
+                let slot = cy * gw + cx;
+                self.cell_next.push(self.cell_head[slot]);
+                self.cell_head[slot] = out.len() as i32;
+                out.push(Corner {
+                    x: x as f32,
+                    y: y as f32,
+                    response: v,
+                });
+                if out.len() >= max_corners {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn checker(w: usize, h: usize, sq: usize) -> GrayImage {
+        let data = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                if ((x / sq) + (y / sq)) % 2 == 0 {
+                    40
+                } else {
+                    200
+                }
+            })
+            .collect();
+        GrayImage::new(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn corners_of_a_checkerboard_are_at_the_square_corners() {
+        let img = checker(96, 80, 16);
+        let mut g = Gftt::new();
+        let mut out = Vec::new();
+        g.detect(&img, 100, 0.01, 7.0, &mut out);
+        assert!(!out.is_empty());
+        // Every interior grid crossing is found, within a pixel.
+        for gy in 1..5 {
+            for gx in 1..6 {
+                let (px, py) = ((gx * 16) as f32, (gy * 16) as f32);
+                assert!(
+                    out.iter()
+                        .any(|c| (c.x - px).abs() <= 1.0 && (c.y - py).abs() <= 1.0),
+                    "no corner near ({px}, {py})"
+                );
+            }
+        }
+        // Sorted by response and spaced by min_distance.
+        for w in out.windows(2) {
+            assert!(w[0].response >= w[1].response);
+        }
+        for (i, a) in out.iter().enumerate() {
+            for b in &out[i + 1..] {
+                assert!((a.x - b.x).hypot(a.y - b.y) >= 7.0);
+            }
+        }
+    }
+
+    #[test]
+    fn flat_and_tiny_images_give_nothing() {
+        let mut g = Gftt::new();
+        let mut out = vec![];
+        g.detect(
+            &GrayImage::new(50, 40, vec![128; 2000]).unwrap(),
+            10,
+            0.01,
+            7.0,
+            &mut out,
+        );
+        assert!(out.is_empty());
+        g.detect(
+            &GrayImage::new(2, 2, vec![0, 255, 255, 0]).unwrap(),
+            10,
+            0.01,
+            7.0,
+            &mut out,
+        );
+        assert!(out.is_empty());
+    }
+}

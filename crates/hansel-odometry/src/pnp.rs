@@ -1,0 +1,249 @@
+//! Perspective-n-point in RANSAC: the camera motion from 3D points of the previous
+//! frame (its measured depth) and their 2D matches in the current frame. This is how
+//! the RGB-D method avoids both degeneracies of the five-point path on this robot:
+//! a floor-only scene (the essential matrix's planar "twin") and pure rotation (no
+//! epipolar baseline). With metric 3D points neither is ambiguous.
+//!
+//! 1. Minimal solver: kornia-3d 0.2.0 `solve_ap3p_multi` (Ke and Roumeliotis 2017,
+//!    OpenCV's AP3P), three 3D-2D pairs, up to four poses, computed in f32 on
+//!    normalised coordinates (K = I).
+//! 2. MSAC on the reprojection error (Eq. "reprojection"):
+//!    d_i = || pi(R X_i + t) - x_i ||, pi(X) = (X/Z, Y/Z), normalised units;
+//!    a point behind the camera costs tau^2. OpenCV's `solvePnPRansac` counts
+//!    inliers with the same error; iterations as `RANSACUpdateNumIters` (sample 3).
+//! 3. Refit in f64 on the inliers: Levenberg-Marquardt on the reprojection residuals,
+//!    R = exp([w]x) R0, t = t0 + v; inliers recomputed and refitted once more.
+
+use hansel_core::nalgebra::{Matrix3, Rotation3, SVector, Vector2, Vector3};
+use hansel_core::rng::Rng;
+use kornia_algebra::{Mat3AF32, Vec2F32, Vec3AF32};
+
+use crate::essential::five_point::{ransac_iterations, sample_distinct};
+use crate::optim::Lm;
+
+/// PnP RANSAC settings; `threshold` in normalised image units.
+#[derive(Clone, Copy, Debug)]
+pub struct PnpConfig {
+    pub threshold: f64,
+    pub confidence: f64,
+    pub max_iters: usize,
+}
+
+/// A PnP result: X_cur = R X_prev + t (metres), and its inliers.
+#[derive(Clone, Debug)]
+pub struct PnpEstimate {
+    pub r: Matrix3<f64>,
+    pub t: Vector3<f64>,
+    pub inliers: usize,
+    pub iterations: usize,
+}
+
+#[inline]
+fn reproj2(r: &Matrix3<f64>, t: &Vector3<f64>, p: &Vector3<f64>, x: &Vector2<f64>) -> f64 {
+    let q = r * p + t;
+    if q.z <= 1e-9 {
+        return f64::INFINITY;
+    }
+    let (u, v) = (q.x / q.z - x.x, q.y / q.z - x.y);
+    u * u + v * v
+}
+
+fn msac(
+    r: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    pts: &[Vector3<f64>],
+    x: &[Vector2<f64>],
+    t2: f64,
+    bound: f64,
+) -> (f64, usize) {
+    let (mut cost, mut n) = (0.0, 0);
+    for i in 0..pts.len() {
+        let d2 = reproj2(r, t, &pts[i], &x[i]);
+        if d2 <= t2 {
+            cost += d2;
+            n += 1;
+        } else {
+            cost += t2;
+        }
+        if cost > bound {
+            break;
+        }
+    }
+    (cost, n)
+}
+
+fn pose_from(
+    r0: &Matrix3<f64>,
+    t0: &Vector3<f64>,
+    p: &SVector<f64, 6>,
+) -> (Matrix3<f64>, Vector3<f64>) {
+    let r = Rotation3::new(Vector3::new(p[0], p[1], p[2])).matrix() * r0;
+    (r, t0 + Vector3::new(p[3], p[4], p[5]))
+}
+
+fn refine(
+    r0: Matrix3<f64>,
+    t0: Vector3<f64>,
+    pts: &[Vector3<f64>],
+    x: &[Vector2<f64>],
+    inlier: &[bool],
+    lm: &mut Lm,
+) -> (Matrix3<f64>, Vector3<f64>) {
+    let (p, _) = lm.minimise(SVector::<f64, 6>::zeros(), 10, |p, res| {
+        let (r, t) = pose_from(&r0, &t0, p);
+        for i in 0..pts.len() {
+            if inlier[i] {
+                let q = r * pts[i] + t;
+                let z = if q.z.abs() < 1e-9 { 1e-9 } else { q.z };
+                res.push(q.x / z - x[i].x);
+                res.push(q.y / z - x[i].y);
+            }
+        }
+    });
+    pose_from(&r0, &t0, &p)
+}
+
+/// PnP MSAC over 3D points `pts` (previous camera frame, metres) and their normalised
+/// image points `x` in the current frame. `inlier` receives the final mask. `None` with
+/// fewer than six pairs or when no sample gives a pose.
+pub fn estimate(
+    pts: &[Vector3<f64>],
+    x: &[Vector2<f64>],
+    cfg: &PnpConfig,
+    rng: &mut Rng,
+    lm: &mut Lm,
+    inlier: &mut Vec<bool>,
+) -> Option<PnpEstimate> {
+    let n = pts.len().min(x.len());
+    inlier.clear();
+    inlier.resize(n, false);
+    if n < 6 {
+        return None;
+    }
+    let t2 = cfg.threshold * cfg.threshold;
+    let k = Mat3AF32::IDENTITY;
+    let mut best: Option<(Matrix3<f64>, Vector3<f64>, f64)> = None;
+    let mut niters = cfg.max_iters;
+    let mut it = 0;
+    let mut idx = [0usize; 3];
+    while it < niters {
+        it += 1;
+        sample_distinct(rng, n, 3, &mut idx);
+        let w: [Vec3AF32; 3] = std::array::from_fn(|j| {
+            let p = pts[idx[j]];
+            Vec3AF32::new(p.x as f32, p.y as f32, p.z as f32)
+        });
+        let im: [Vec2F32; 3] =
+            std::array::from_fn(|j| Vec2F32::new(x[idx[j]].x as f32, x[idx[j]].y as f32));
+        let Ok(sols) = kornia_3d::pnp::ap3p::solve_ap3p_multi(&w, &im, &k) else {
+            continue;
+        };
+        for s in sols {
+            let cols: [f32; 9] = s.rotation.into();
+            let r = Matrix3::from_iterator(cols.iter().map(|&v| v as f64));
+            let t = Vector3::new(
+                s.translation.x as f64,
+                s.translation.y as f64,
+                s.translation.z as f64,
+            );
+            if !(r.iter().all(|v| v.is_finite()) && t.iter().all(|v| v.is_finite())) {
+                continue;
+            }
+            let bound = best.as_ref().map_or(f64::INFINITY, |b| b.2);
+            let (cost, cnt) = msac(&r, &t, pts, x, t2, bound);
+            if cost < bound {
+                best = Some((r, t, cost));
+                niters = ransac_iterations(
+                    cfg.confidence,
+                    (n - cnt) as f64 / n as f64,
+                    3,
+                    cfg.max_iters,
+                );
+            }
+        }
+    }
+    let (mut r, mut t, _) = best?;
+    // Orthonormalise the f32 rotation before refining.
+    r = Rotation3::from_matrix(&r).into_inner();
+    for _ in 0..2 {
+        let mut count = 0;
+        for i in 0..n {
+            inlier[i] = reproj2(&r, &t, &pts[i], &x[i]) <= t2;
+            count += inlier[i] as usize;
+        }
+        if count < 6 {
+            break;
+        }
+        (r, t) = refine(r, t, pts, x, inlier, lm);
+    }
+    let mut count = 0;
+    for i in 0..n {
+        inlier[i] = reproj2(&r, &t, &pts[i], &x[i]) <= t2;
+        count += inlier[i] as usize;
+    }
+    Some(PnpEstimate {
+        r,
+        t,
+        inliers: count,
+        iterations: it,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_a_planar_floor_motion_exactly_enough() {
+        // Points on a floor plane 0.2 m below a camera pitched down: the scene where the
+        // five-point path has its twin.
+        let mut rng = Rng::new(5);
+        let pitch = Rotation3::from_axis_angle(&Vector3::x_axis(), -25f64.to_radians());
+        let (mut pts, mut x) = (vec![], vec![]);
+        let r = *Rotation3::from_euler_angles(0.0, 0.03, 0.0).matrix();
+        let t = Vector3::new(0.004, 0.001, -0.024);
+        for i in 0..150 {
+            // floor point in a level camera frame (y down): y = 0.2
+            let p_level = Vector3::new(rng.range(-0.5, 0.5), 0.2, rng.range(0.4, 2.0));
+            let p = pitch * p_level;
+            let q = r * p + t;
+            let nz = 0.3 / 617.0;
+            pts.push(p * (1.0 + 0.001 * rng.gaussian()));
+            if i % 8 == 0 {
+                x.push(Vector2::new(rng.range(-0.5, 0.5), rng.range(-0.4, 0.4)));
+            } else {
+                x.push(Vector2::new(
+                    q.x / q.z + nz * rng.gaussian(),
+                    q.y / q.z + nz * rng.gaussian(),
+                ));
+            }
+        }
+        let cfg = PnpConfig {
+            threshold: 2.0 / 617.0,
+            confidence: 0.999,
+            max_iters: 200,
+        };
+        let mut inl = vec![];
+        let est = estimate(
+            &pts,
+            &x,
+            &cfg,
+            &mut Rng::new(2),
+            &mut Lm::default(),
+            &mut inl,
+        )
+        .unwrap();
+        let terr = (est.t - t).norm();
+        assert!(terr < 0.002, "translation error {terr} m");
+        assert!(est.inliers >= 125, "{}", est.inliers);
+        assert!(estimate(
+            &pts[..5],
+            &x[..5],
+            &cfg,
+            &mut Rng::new(2),
+            &mut Lm::default(),
+            &mut inl
+        )
+        .is_none());
+    }
+}

@@ -1,0 +1,528 @@
+//! The VO step: features -> matches -> two-view motion -> pose (the paper's
+//! "Lightweight Visual Odometry"), with every buffer owned by [`VisualOdometry`].
+//!
+//! Per frame: grey (OpenCV BGR2GRAY weights), GFTT corners, ORB descriptors (corners
+//! within 31 px of the border dropped), the depth at each kept corner, then against
+//! the previous frame: ratio-test matches (query = previous), and the motion
+//! T_cur_prev by the selected [`VoMethod`]. A step that cannot be estimated, or whose
+//! motion is implausibly large, is a flagged no-update step: the pose is kept and its
+//! uncertainty grows. The current frame then becomes the reference for the next one
+//! (the motion over a failed step is lost, and flagged).
+
+use hansel_core::nalgebra::{
+    Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
+use hansel_core::rng::Rng;
+use hansel_core::{is_valid_depth, Intrinsics, Pose2, Pose3, RgbdFrame, Stamp};
+use serde::{Deserialize, Serialize};
+
+use crate::camera::{normalise, CameraMount, Distortion};
+use crate::essential::five_point::{self, RansacConfig};
+use crate::essential::{median, triangulate_depths};
+use crate::features::gftt::Gftt;
+use crate::features::orb::{Descriptor, OrbExtractor};
+use crate::features::{Corner, GrayImage};
+use crate::matching::{match_ratio, Match};
+use crate::optim::Lm;
+use crate::pnp::{self, PnpConfig};
+use crate::pose::integration::{PoseIntegrator, PoseUncertainty};
+use crate::rotation_only;
+use crate::{OdometryError, Result, VoMethod, VoParams};
+
+/// The model that gave an updated step's motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionModel {
+    /// Five-point essential matrix, depth-scaled.
+    FivePoint,
+    /// PnP on the previous frame's depth.
+    Pnp,
+    /// Rotation only (low parallax), t = 0.
+    RotationOnly,
+}
+
+/// Why a step gave no motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoUpdateReason {
+    /// The first frame after construction or reset: nothing to match against.
+    FirstFrame,
+    /// Fewer than `min_features` corners with descriptors in this or the last frame.
+    TooFewFeatures,
+    /// Fewer than `min_matches` ratio-test matches.
+    TooFewMatches,
+    /// The solver found no model, or fewer than `min_inliers` inliers.
+    SolveFailed,
+    /// Too few matches with valid depth to give the translation its scale.
+    NoDepth,
+    /// The depth ratios disagree (RGB-D method's five-point fallback): the planar twin.
+    AmbiguousScale,
+    /// The estimate moves or turns the camera more than the step limits.
+    Implausible,
+}
+
+/// How a step ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "status", content = "detail")]
+pub enum StepOutcome {
+    Updated(MotionModel),
+    NoUpdate(NoUpdateReason),
+}
+
+/// The result of one [`VisualOdometry::step`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoStep {
+    pub stamp: Stamp,
+    pub outcome: StepOutcome,
+    /// T_cur_prev: X_cur = R X_prev + t (identity on a no-update step).
+    pub relative: Pose3,
+    /// The robot on the floor, odometry frame (start pose = origin).
+    pub robot: Pose2,
+    /// T_odom_camera.
+    pub camera: Pose3,
+    /// Corners with descriptors in this frame.
+    pub features: usize,
+    pub matches: usize,
+    pub inliers: usize,
+    /// Metric scale of the five-point translation (five-point steps only).
+    pub scale: Option<f64>,
+    pub uncertainty: PoseUncertainty,
+}
+
+impl VoStep {
+    pub fn is_update(&self) -> bool {
+        matches!(self.outcome, StepOutcome::Updated(_))
+    }
+}
+
+/// Features of one frame.
+#[derive(Clone, Debug, Default)]
+struct FrameFeatures {
+    corners: Vec<Corner>,
+    desc: Vec<Descriptor>,
+    /// Normalised, undistorted coordinates of each corner.
+    norm: Vec<Vector2<f64>>,
+    /// Depth at each corner (m; 0 where invalid).
+    depth: Vec<f32>,
+}
+
+struct Motion {
+    r: Matrix3<f64>,
+    t: Vector3<f64>,
+    model: MotionModel,
+    inliers: usize,
+    scale: Option<f64>,
+}
+
+/// Visual odometry over a stream of RGB-D frames.
+pub struct VisualOdometry {
+    k: Intrinsics,
+    dist: Distortion,
+    params: VoParams,
+    integrator: PoseIntegrator,
+    rng: Rng,
+    gray: GrayImage,
+    gftt: Gftt,
+    orb: OrbExtractor,
+    lm: Lm,
+    raw_corners: Vec<Corner>,
+    prev: FrameFeatures,
+    cur: FrameFeatures,
+    has_prev: bool,
+    matches: Vec<Match>,
+    x1: Vec<Vector2<f64>>,
+    x2: Vec<Vector2<f64>>,
+    z1: Vec<f32>,
+    pts3: Vec<Vector3<f64>>,
+    x2_3d: Vec<Vector2<f64>>,
+    inlier: Vec<bool>,
+    scratch: Vec<f64>,
+}
+
+impl VisualOdometry {
+    pub fn new(
+        intrinsics: Intrinsics,
+        mount: CameraMount,
+        params: VoParams,
+    ) -> Result<VisualOdometry> {
+        intrinsics.validate()?;
+        mount.validate()?;
+        params.validate()?;
+        Ok(VisualOdometry {
+            k: intrinsics,
+            dist: Distortion::default(),
+            integrator: PoseIntegrator::new(&mount),
+            rng: Rng::derive(params.seed, 0x564F),
+            params,
+            gray: GrayImage::default(),
+            gftt: Gftt::new(),
+            orb: OrbExtractor::new(),
+            lm: Lm::default(),
+            raw_corners: Vec::new(),
+            prev: FrameFeatures::default(),
+            cur: FrameFeatures::default(),
+            has_prev: false,
+            matches: Vec::new(),
+            x1: Vec::new(),
+            x2: Vec::new(),
+            z1: Vec::new(),
+            pts3: Vec::new(),
+            x2_3d: Vec::new(),
+            inlier: Vec::new(),
+            scratch: Vec::new(),
+        })
+    }
+
+    /// Sets the lens distortion of the frames (default: none).
+    pub fn with_distortion(mut self, dist: Distortion) -> VisualOdometry {
+        self.dist = dist;
+        self
+    }
+
+    pub fn params(&self) -> &VoParams {
+        &self.params
+    }
+
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.k
+    }
+
+    /// Forgets the previous frame and returns to the start pose (and the RANSAC seed).
+    pub fn reset(&mut self) {
+        self.has_prev = false;
+        self.integrator.reset();
+        self.rng = Rng::derive(self.params.seed, 0x564F);
+    }
+
+    pub fn robot_pose(&self) -> Pose2 {
+        self.integrator.robot()
+    }
+
+    pub fn camera_pose(&self) -> Pose3 {
+        self.integrator.camera()
+    }
+
+    /// One VO step on an RGB-D frame. Errors only for a frame whose size does not
+    /// match the intrinsics; everything else is a [`VoStep`].
+    pub fn step(&mut self, frame: &RgbdFrame) -> Result<VoStep> {
+        frame.validate_for(&self.k)?;
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        self.gray.set_from_rgb(w, h, &frame.rgb);
+        self.extract(Some(&frame.depth_m));
+        let out = self.track();
+        Ok(self.finish(frame.stamp, out))
+    }
+
+    /// One VO step on a grey image without depth (the five-point path can then give
+    /// rotation and a unit translation only: see [`crate::two_view`]). Used by
+    /// `two_view`; the pose is not integrated.
+    pub(crate) fn features_of_gray(&mut self, gray: &GrayImage) -> Result<()> {
+        if gray.width != self.k.width as usize || gray.height != self.k.height as usize {
+            return Err(OdometryError::Size(format!(
+                "image is {} x {}, the camera is {} x {}",
+                gray.width, gray.height, self.k.width, self.k.height
+            )));
+        }
+        self.gray.clone_from(gray);
+        self.extract(None);
+        Ok(())
+    }
+
+    fn extract(&mut self, depth: Option<&[f32]>) {
+        std::mem::swap(&mut self.prev, &mut self.cur);
+        let p = &self.params;
+        self.gftt.detect(
+            &self.gray,
+            p.max_corners,
+            p.quality,
+            p.min_distance,
+            &mut self.raw_corners,
+        );
+        let cur = &mut self.cur;
+        self.orb.compute(
+            &self.gray,
+            &self.raw_corners,
+            &mut cur.corners,
+            &mut cur.desc,
+        );
+        cur.norm.clear();
+        cur.depth.clear();
+        let w = self.gray.width;
+        for c in &cur.corners {
+            cur.norm
+                .push(normalise(&self.k, &self.dist, c.x as f64, c.y as f64));
+            let z = depth.map_or(0.0, |d| {
+                let i = c.y.round() as usize * w + c.x.round() as usize;
+                d.get(i)
+                    .copied()
+                    .filter(|z| is_valid_depth(*z))
+                    .unwrap_or(0.0)
+            });
+            cur.depth.push(z);
+        }
+    }
+
+    /// Matches the previous frame's features to the current ones and estimates the
+    /// motion. Leaves the current frame as the next reference.
+    fn track(&mut self) -> (std::result::Result<Motion, NoUpdateReason>, usize) {
+        let had_prev = self.has_prev;
+        self.has_prev = true;
+        if !had_prev {
+            return (Err(NoUpdateReason::FirstFrame), 0);
+        }
+        let p = &self.params;
+        if self.cur.desc.len() < p.min_features || self.prev.desc.len() < p.min_features {
+            return (Err(NoUpdateReason::TooFewFeatures), 0);
+        }
+        match_ratio(&self.prev.desc, &self.cur.desc, p.ratio, &mut self.matches);
+        let nm = self.matches.len();
+        if nm < p.min_matches {
+            return (Err(NoUpdateReason::TooFewMatches), nm);
+        }
+        self.x1.clear();
+        self.x2.clear();
+        self.z1.clear();
+        for m in &self.matches {
+            self.x1.push(self.prev.norm[m.query as usize]);
+            self.x2.push(self.cur.norm[m.train as usize]);
+            self.z1.push(self.prev.depth[m.query as usize]);
+        }
+        let res = match self.params.method {
+            VoMethod::FivePoint => self.five_point(false),
+            VoMethod::Rgbd => self.rgbd(),
+        };
+        (res, nm)
+    }
+
+    fn focal(&self) -> f64 {
+        0.5 * (self.k.fx + self.k.fy)
+    }
+
+    /// The paper's path: five-point MSAC, recoverPose, depth scale (Eq. "depth scale":
+    /// s = median_i z_meas,i / z_tri,i over inliers with both depths positive).
+    /// With `check_spread`, the ratios must also agree (RGB-D method's fallback).
+    fn five_point(&mut self, check_spread: bool) -> std::result::Result<Motion, NoUpdateReason> {
+        let p = &self.params;
+        let cfg = RansacConfig {
+            threshold: p.ransac_threshold_px / self.focal(),
+            confidence: p.ransac_confidence,
+            max_iters: p.ransac_max_iters,
+            refine: p.essential_refine,
+        };
+        let est = five_point::estimate(
+            &self.x1,
+            &self.x2,
+            &cfg,
+            &mut self.rng,
+            &mut self.lm,
+            &mut self.inlier,
+        )
+        .ok_or(NoUpdateReason::SolveFailed)?;
+        if est.inliers < self.params.min_inliers {
+            return Err(NoUpdateReason::SolveFailed);
+        }
+        self.scratch.clear();
+        for i in 0..self.x1.len() {
+            if !self.inlier[i] || self.z1[i] <= 0.0 {
+                continue;
+            }
+            if let Some((zt, _)) = triangulate_depths(&est.r, &est.t, &self.x1[i], &self.x2[i]) {
+                if zt > 0.0 {
+                    self.scratch.push(self.z1[i] as f64 / zt);
+                }
+            }
+        }
+        if self.scratch.len() < self.params.min_scale_points {
+            return Err(NoUpdateReason::NoDepth);
+        }
+        let s = median(&mut self.scratch).ok_or(NoUpdateReason::NoDepth)?;
+        if check_spread {
+            for v in self.scratch.iter_mut() {
+                *v = (*v - s).abs();
+            }
+            let mad = median(&mut self.scratch).unwrap_or(f64::INFINITY);
+            let spread = mad / s.abs().max(1e-12);
+            if spread.is_nan() || spread > self.params.scale_spread_max {
+                return Err(NoUpdateReason::AmbiguousScale);
+            }
+        }
+        Ok(Motion {
+            r: est.r,
+            t: est.t * s,
+            model: MotionModel::FivePoint,
+            inliers: est.inliers,
+            scale: Some(s),
+        })
+    }
+
+    /// hansel's RGB-D path: PnP on the previous depth; else rotation-only at low
+    /// parallax; else the five-point path with a scale-consistency check.
+    fn rgbd(&mut self) -> std::result::Result<Motion, NoUpdateReason> {
+        let p = &self.params;
+        self.pts3.clear();
+        self.x2_3d.clear();
+        for i in 0..self.x1.len() {
+            let z = self.z1[i] as f64;
+            if z >= p.depth_min_m && z <= p.depth_max_m {
+                let x = self.x1[i];
+                self.pts3.push(Vector3::new(x.x * z, x.y * z, z));
+                self.x2_3d.push(self.x2[i]);
+            }
+        }
+        if self.pts3.len() >= p.pnp_min_points {
+            let cfg = PnpConfig {
+                threshold: p.pnp_threshold_px / self.focal(),
+                confidence: p.ransac_confidence,
+                max_iters: p.pnp_max_iters,
+            };
+            if let Some(est) = pnp::estimate(
+                &self.pts3,
+                &self.x2_3d,
+                &cfg,
+                &mut self.rng,
+                &mut self.lm,
+                &mut self.inlier,
+            ) {
+                if est.inliers >= self.params.pnp_min_inliers {
+                    return Ok(Motion {
+                        r: est.r,
+                        t: est.t,
+                        model: MotionModel::Pnp,
+                        inliers: est.inliers,
+                        scale: None,
+                    });
+                }
+            }
+        }
+        let p = &self.params;
+        if let Some(rot) = rotation_only::estimate(
+            &self.x1,
+            &self.x2,
+            p.rotation_threshold_px / self.focal(),
+            p.ransac_confidence,
+            p.ransac_max_iters,
+            &mut self.rng,
+            &mut self.scratch,
+        ) {
+            if rot.inliers >= p.min_inliers
+                && rot.inliers * 2 >= self.x1.len()
+                && rot.median_parallax * self.focal() < p.low_parallax_px
+            {
+                return Ok(Motion {
+                    r: rot.r,
+                    t: Vector3::zeros(),
+                    model: MotionModel::RotationOnly,
+                    inliers: rot.inliers,
+                    scale: None,
+                });
+            }
+        }
+        self.five_point(true)
+    }
+
+    fn finish(
+        &mut self,
+        stamp: Stamp,
+        (res, matches): (std::result::Result<Motion, NoUpdateReason>, usize),
+    ) -> VoStep {
+        let p = &self.params;
+        let res = res.and_then(|m| {
+            let finite = m.r.iter().all(|v| v.is_finite()) && m.t.iter().all(|v| v.is_finite());
+            let angle = Rotation3::from_matrix(&m.r).angle().to_degrees();
+            if finite && m.t.norm() <= p.max_step_translation_m && angle <= p.max_step_rotation_deg
+            {
+                Ok(m)
+            } else {
+                Err(NoUpdateReason::Implausible)
+            }
+        });
+        let (outcome, relative, inliers, scale) = match res {
+            Ok(m) => {
+                let rel = pose3(&m.r, &m.t);
+                self.integrator.apply(&rel, p);
+                (StepOutcome::Updated(m.model), rel, m.inliers, m.scale)
+            }
+            Err(reason) => {
+                if reason != NoUpdateReason::FirstFrame {
+                    self.integrator.no_update(p);
+                }
+                (StepOutcome::NoUpdate(reason), Pose3::identity(), 0, None)
+            }
+        };
+        VoStep {
+            stamp,
+            outcome,
+            relative,
+            robot: self.integrator.robot(),
+            camera: self.integrator.camera(),
+            features: self.cur.desc.len(),
+            matches,
+            inliers,
+            scale,
+            uncertainty: self.integrator.uncertainty(),
+        }
+    }
+
+    /// The five-point estimate between the last two images given to
+    /// `features_of_gray` (unit translation), with the match count.
+    pub(crate) fn two_view_motion(&mut self) -> std::result::Result<TwoViewMotion, NoUpdateReason> {
+        self.has_prev = true;
+        let p = &self.params;
+        let feats = [self.prev.desc.len(), self.cur.desc.len()];
+        if feats[0] < p.min_features || feats[1] < p.min_features {
+            return Err(NoUpdateReason::TooFewFeatures);
+        }
+        match_ratio(&self.prev.desc, &self.cur.desc, p.ratio, &mut self.matches);
+        if self.matches.len() < p.min_matches {
+            return Err(NoUpdateReason::TooFewMatches);
+        }
+        self.x1.clear();
+        self.x2.clear();
+        for m in &self.matches {
+            self.x1.push(self.prev.norm[m.query as usize]);
+            self.x2.push(self.cur.norm[m.train as usize]);
+        }
+        let cfg = RansacConfig {
+            threshold: p.ransac_threshold_px / self.focal(),
+            confidence: p.ransac_confidence,
+            max_iters: p.ransac_max_iters,
+            refine: p.essential_refine,
+        };
+        let est = five_point::estimate(
+            &self.x1,
+            &self.x2,
+            &cfg,
+            &mut self.rng,
+            &mut self.lm,
+            &mut self.inlier,
+        )
+        .ok_or(NoUpdateReason::SolveFailed)?;
+        if est.inliers < p.min_inliers {
+            return Err(NoUpdateReason::SolveFailed);
+        }
+        Ok(TwoViewMotion {
+            r: est.r,
+            t: est.t,
+            inliers: est.inliers,
+            matches: self.matches.len(),
+            features: feats,
+        })
+    }
+}
+
+/// A five-point motion between two images (unit translation).
+pub(crate) struct TwoViewMotion {
+    pub r: Matrix3<f64>,
+    pub t: Vector3<f64>,
+    pub inliers: usize,
+    pub matches: usize,
+    pub features: [usize; 2],
+}
+
+/// [R | t] as a Pose3.
+pub fn pose3(r: &Matrix3<f64>, t: &Vector3<f64>) -> Pose3 {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(r));
+    Pose3 {
+        iso: Isometry3::from_parts(Translation3::from(*t), q),
+    }
+}
