@@ -2,12 +2,14 @@
 //! (Eq. row_ema), the SVD plane fit, and the floor gate.
 //!
 //! * Row statistics: each row's median and MAD (raw, about that frame's median, not
-//!   scaled by 1.4826) over its valid depths (every `row_stats_column_stride`-th column), as numpy's `median` (mean of the two
-//!   middle values). A selection per row, not a sort.
+//!   scaled by 1.4826) over its valid depths (every `row_stats_column_stride`-th
+//!   column), as numpy's `median` (mean of the two middle values), counted in a
+//!   histogram of the quantised depth (module `row_stats`).
 //! * Eq. row_ema: `g_r = (1 - alpha_g) g_r + alpha_g D_r` with D_r the row median,
 //!   initialised by the first frame that sees the row.
 //! * Plane fit, every `plane_every_frames` frames (0, 3, 6, ...): the pixels with
-//!   `|z - g_r| < tau` are back-projected, subsampled by a uniform stride to at most
+//!   `|z - g_r| < tau` (and, once a plane exists, within tau of it), on every 2nd row
+//!   and column, are back-projected, subsampled by a uniform stride to at most
 //!   `plane_max_points`, and the plane's normal is the singular vector of the smallest
 //!   singular value of the centred points (here the eigenvector of the smallest
 //!   eigenvalue of their 3x3 scatter matrix: the same vector, cheaper). The normal
@@ -28,6 +30,7 @@ use nalgebra::{Matrix3, SymmetricEigen};
 
 use crate::error::{PerceptionError, Result};
 use crate::params::{FloorGate, PerceptionParams};
+use crate::row_stats::RowStats;
 
 /// The fitted floor plane `n . X + offset_m = 0` in the camera frame (x right, y down,
 /// z forward), with `|n| = 1` and `offset_m > 0`.
@@ -57,24 +60,6 @@ fn clean(z: f32) -> f32 {
     }
 }
 
-/// Median (numpy's) of the values in `buf`, reordering it. Values are positive finite
-/// f32 stored as their bit patterns, which order as the values do.
-pub(crate) fn median_bits(buf: &mut [u32]) -> Option<f32> {
-    let n = buf.len();
-    if n == 0 {
-        return None;
-    }
-    let k = (n - 1) / 2;
-    let (_, a, right) = buf.select_nth_unstable(k);
-    let a = f32::from_bits(*a);
-    let b = if n % 2 == 0 {
-        right.iter().copied().min().map(f32::from_bits).unwrap_or(a)
-    } else {
-        a
-    };
-    Some(0.5 * (a + b))
-}
-
 /// The per-row floor model, the plane and the floor gate. All buffers are sized at
 /// construction; [`FloorModel::update`] allocates nothing.
 #[derive(Clone, Debug)]
@@ -93,7 +78,7 @@ pub struct FloorModel {
     row_coef: Vec<f32>,
     frames: u64,
     last_fit_points: u32,
-    scratch: Vec<u32>,
+    stats: RowStats,
     cand: Vec<u32>,
 }
 
@@ -115,7 +100,7 @@ impl FloorModel {
             row_coef: vec![0.0; h],
             frames: 0,
             last_fit_points: 0,
-            scratch: Vec::with_capacity(w),
+            stats: RowStats::new(w),
             cand: Vec::with_capacity(w * h),
         })
     }
@@ -190,25 +175,18 @@ impl FloorModel {
         let blind_max = (p.blind_row_max_valid_fraction * w.div_ceil(stride) as f32) as usize;
         for r in 0..h {
             let row = &depth_m[r * w..(r + 1) * w];
-            self.scratch.clear();
-            self.scratch.extend(
-                row.iter()
-                    .step_by(stride)
-                    .filter(|z| is_valid_depth(**z))
-                    .map(|z| z.to_bits()),
-            );
-            let n = self.scratch.len();
+            // Last frame's median, else g_r, centres the counting window.
+            let hint = Some(self.row_median[r])
+                .filter(|m| m.is_finite())
+                .or(Some(self.g[r]).filter(|g| g.is_finite()));
+            let (stats, n) = self.stats.stats(row, stride, hint);
             self.row_blind[r] = n <= blind_max;
-            let Some(med) = median_bits(&mut self.scratch) else {
+            let Some((med, mad)) = stats else {
                 // No valid depth: keep g_r as it is (the documented fallback).
                 self.row_median[r] = f32::NAN;
                 self.row_mad[r] = f32::NAN;
                 continue;
             };
-            for v in self.scratch.iter_mut() {
-                *v = (f32::from_bits(*v) - med).abs().to_bits();
-            }
-            let mad = median_bits(&mut self.scratch).unwrap_or(0.0);
             self.row_median[r] = med;
             self.row_mad[r] = mad;
             // Eq. row_ema
@@ -229,13 +207,24 @@ impl FloorModel {
     fn fit_plane(&mut self, depth_m: &[f32], p: &PerceptionParams) {
         let w = self.width;
         self.cand.clear();
-        for (r, &g) in self.g.iter().enumerate() {
+        let tau = p.plane_tau_m;
+        let prev = self.plane.map(|pl| pl.offset_m as f32);
+        // Candidates on every 2nd row and column: a quarter of the image still holds
+        // some 70 000 floor pixels, which the stride below thins to plane_max_points.
+        for (r, &g) in self.g.iter().enumerate().step_by(2) {
             if !g.is_finite() {
                 continue;
             }
             let row = &depth_m[r * w..(r + 1) * w];
-            for (u, &z) in row.iter().enumerate() {
-                if is_valid_depth(z) && (z - g).abs() < p.plane_tau_m {
+            let rc = self.row_coef[r];
+            for (u, &z) in row.iter().enumerate().step_by(2) {
+                // Within tau of the row model, and (once there is a plane) within tau of
+                // it too: a wall or a box that fills most of a row moves that row's
+                // median onto itself, and only the plane tells its pixels from floor.
+                if is_valid_depth(z)
+                    && (z - g).abs() < tau
+                    && prev.is_none_or(|d| (z * (self.col_coef[u] + rc) + d).abs() < tau)
+                {
                     self.cand.push((r * w + u) as u32);
                 }
             }
@@ -305,6 +294,16 @@ impl FloorModel {
         self.last_fit_points = m as u32;
     }
 
+    /// The fitted plane as per-pixel coefficients: `(col, row, offset)` with the plane's
+    /// value at a pixel of depth z being `z * (col[u] + row) + offset` (its height above
+    /// the floor, metres), `None` before the first fit or for a row out of range.
+    #[inline]
+    pub fn plane_row(&self, v: usize) -> Option<(&[f32], f32, f32)> {
+        let plane = self.plane?;
+        let rc = *self.row_coef.get(v)?;
+        Some((&self.col_coef, rc, plane.offset_m as f32))
+    }
+
     /// |d z / d row| at pixel (u, v) as numpy's `gradient(axis=0)`, invalid read as 0.
     #[inline]
     pub fn vertical_gradient(&self, depth_m: &[f32], u: usize, v: usize) -> f32 {
@@ -320,6 +319,48 @@ impl FloorModel {
         } else {
             0.5 * (at(v + 1) - at(v - 1))
         }
+    }
+
+    /// The far field's floor gate at pixel (u, v): the plane residual below
+    /// `residual_m`, and the vertical depth gradient within half of the floor's own.
+    /// Far away the floor's depth grows fast from row to row (0.05 m per row at 2.5 m)
+    /// while a vertical face's stays put, so the gradient tells the bottom strip of a
+    /// desk or a box, which no residual tolerance can, from floor. (The gradient noise,
+    /// sigma 1.06 mm z^2, is 13 % of the floor's gradient at every distance.) Passes on
+    /// depth-blind rows; false without a plane or where a neighbouring row's ray does
+    /// not meet the floor.
+    pub fn is_far_floor(&self, depth_m: &[f32], u: usize, v: usize, residual_m: f32) -> bool {
+        if self.row_blind[v] {
+            return true;
+        }
+        let (w, h) = (self.width, self.height);
+        let Some(plane) = self.plane else {
+            return false;
+        };
+        let z = depth_m[v * w + u];
+        if h < 2 || !is_valid_depth(z) {
+            return false;
+        }
+        let off = plane.offset_m as f32;
+        if (z * (self.col_coef[u] + self.row_coef[v]) + off).abs() >= residual_m {
+            return false;
+        }
+        let floor_z = |r: usize| {
+            let c = self.col_coef[u] + self.row_coef[r];
+            (c < 0.0).then(|| -off / c)
+        };
+        let (a, b, scale) = if v == 0 {
+            (0, 1, 1.0)
+        } else if v == h - 1 {
+            (h - 2, h - 1, 1.0)
+        } else {
+            (v - 1, v + 1, 0.5)
+        };
+        let (Some(za), Some(zb)) = (floor_z(a), floor_z(b)) else {
+            return false;
+        };
+        let expected = scale * (zb - za);
+        (self.vertical_gradient(depth_m, u, v) - expected).abs() <= 0.5 * expected.abs()
     }
 
     /// The floor gate at pixel (u, v) (both in range; `depth_m` of the model's size).
@@ -346,18 +387,6 @@ impl FloorModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn median_is_numpys() {
-        let mut v: Vec<u32> = [3.0f32, 1.0, 2.0, 10.0]
-            .iter()
-            .map(|x| x.to_bits())
-            .collect();
-        assert_eq!(median_bits(&mut v), Some(2.5));
-        let mut v: Vec<u32> = [3.0f32, 1.0, 2.0].iter().map(|x| x.to_bits()).collect();
-        assert_eq!(median_bits(&mut v), Some(2.0));
-        assert_eq!(median_bits(&mut []), None);
-    }
 
     /// A synthetic flat floor seen by the paper's camera: the fitted plane gives the
     /// camera height and the normal, and rows beyond the horizon stay unknown.

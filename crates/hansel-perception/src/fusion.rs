@@ -12,8 +12,8 @@
 use hansel_core::{is_valid_depth, Detections, PixelBox, RgbdFrame};
 
 use crate::error::Result;
-use crate::floor_model::median_bits;
 use crate::obstacles::{Obstacle, ObstacleDetector, ObstacleReport, ObstacleSource};
+use crate::row_stats::median_bits;
 
 /// Detections further than this from the frame's stamp are not fused (one 20 Hz tick
 /// plus margin; not in the paper).

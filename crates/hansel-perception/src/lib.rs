@@ -27,6 +27,7 @@ pub mod line_tracker;
 pub mod median_blur;
 pub mod obstacles;
 pub mod params;
+pub(crate) mod row_stats;
 
 use hansel_core::{Detections, Intrinsics, RgbdFrame};
 

@@ -1,7 +1,8 @@
 //! The depth-gated line tracker: Eq. ema (hue model), Eq. row_ema (floor model) and
 //! Eq. mask, `M_near = medBlur(M_color AND M_floor)`, on the bottom half of the frame,
 //! then the largest 8-connected blob; when that blob is under `near_min_area_px` the
-//! relaxed far-field mask (a fixed hue band, no floor gate, top half) takes over, and a
+//! relaxed far-field mask (a fixed hue band, top half, with the far floor gate of
+//! [`FloorModel::is_far_floor`]) takes over, and a
 //! far blob under `far_min_area_px` means the line is lost.
 //!
 //! The three stages are separately callable, in order, on the same frame, so that a
@@ -305,6 +306,16 @@ impl LineTracker {
             };
             ColorMask::new(band, p.s_min, p.v_min)
                 .apply(&frame.rgb[..3 * w * self.half], &mut self.far);
+            if p.far_floor_gate {
+                let resid = p.floor_residual_m + p.recovery_residual_extra_m;
+                for (v, row) in self.far.chunks_exact_mut(w).enumerate() {
+                    for (u, m) in row.iter_mut().enumerate() {
+                        if *m != 0 && !self.floor.is_far_floor(&frame.depth_m, u, v, resid) {
+                            *m = 0;
+                        }
+                    }
+                }
+            }
             self.cc.label(&self.far, w, self.half)?;
             far = self.cc.largest().map(|s| BlobStats::from_component(s, 0));
             if far.is_some_and(|b| b.area_px >= p.far_min_area_px) {

@@ -21,8 +21,9 @@ use hansel_core::{is_valid_depth, Intrinsics, PixelBox, RgbdFrame};
 
 use crate::components::ConnectedComponents;
 use crate::error::{PerceptionError, Result};
-use crate::floor_model::{median_bits, FloorModel};
+use crate::floor_model::FloorModel;
 use crate::params::PerceptionParams;
+use crate::row_stats::median_bits;
 
 /// Which channel found an obstacle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -132,6 +133,8 @@ pub struct ObstacleDetector {
     prev: Vec<Track>,
     cur: Vec<Track>,
     pub(crate) scratch: Vec<u32>,
+    /// Plane coefficients of "no plane": the corridor's width of zeros.
+    zeros: Vec<f32>,
 }
 
 impl ObstacleDetector {
@@ -154,6 +157,7 @@ impl ObstacleDetector {
             prev: Vec::with_capacity(64),
             cur: Vec::with_capacity(64),
             scratch: Vec::with_capacity(w * h),
+            zeros: vec![0.0; cw],
         })
     }
 
@@ -203,14 +207,37 @@ impl ObstacleDetector {
         let (mut sl, mut nl, mut sr, mut nr) = (0.0f64, 0u32, 0.0f64, 0u32);
         for (r, mrow) in self.mask.chunks_exact_mut(cw).enumerate() {
             let row = &frame.depth_m[r * w + c0..r * w + c1];
-            let thr = match (floor.row_depth_m(r), floor.row_mad_m(r)) {
-                (Some(g), Some(mad)) => g - (p.k_mad * mad + p.obstacle_margin_m),
-                _ => f32::NEG_INFINITY, // no floor model for this row: no candidate
+            // The adaptive margin k_mad * MAD_r + tau_margin; no MAD (the row had no
+            // valid depth) means no floor model for the row and no candidate.
+            let margin = floor
+                .row_mad_m(r)
+                .map(|mad| p.k_mad * mad + p.obstacle_margin_m);
+            let thr = match (floor.row_depth_m(r), margin) {
+                (Some(g), Some(m)) => g - m,
+                _ => f32::NEG_INFINITY,
+            };
+            // The floor depth a pixel expects: the plane's, where one is fitted and the
+            // pixel's ray meets it (z_f = -offset / c, c = n . ray < 0), else g_r. The
+            // plane is fitted to the row model's inliers but does not lag: g_r is an
+            // EMA of medians, and while the robot turns a row's floor distance changes
+            // faster than alpha_g = 0.05 follows. `z < z_f - margin` reads
+            // `(z + margin) c + offset > 0`, without a division.
+            // Without a plane, c = 0 and offset = 0 make the plane test false and
+            // leave g_r's; a ray that misses the plane (c >= 0) also reads g_r's.
+            let (cols, rc, off, mg) = match floor.plane_row(r).zip(margin) {
+                Some(((cols, rc, off), mg)) => (&cols[c0..c1], rc, off, mg),
+                None => (&self.zeros[..], 0.0, 0.0, 0.0),
             };
             let (mut s, mut n) = (0.0f32, 0u32);
-            for (x, (&z, m)) in row.iter().zip(mrow.iter_mut()).enumerate() {
+            for (x, ((&z, m), &cc)) in row.iter().zip(mrow.iter_mut()).zip(cols).enumerate() {
                 let valid = is_valid_depth(z);
-                *m = if valid && z < thr { 255 } else { 0 };
+                let c = cc + rc;
+                let below_floor = if c < 0.0 {
+                    (z + mg) * c + off > 0.0
+                } else {
+                    z < thr
+                };
+                *m = if valid && below_floor { 255 } else { 0 };
                 if valid {
                     s += z;
                     n += 1;

@@ -89,6 +89,12 @@ pub struct PerceptionParams {
     pub far_hue_hi: u8,
     /// Far blobs below this area mean the line is lost, px (reference 50).
     pub far_min_area_px: u32,
+    /// The far-field mask keeps only pixels on the floor: within the relaxed plane
+    /// residual (`floor_residual_m + recovery_residual_extra_m`) and with the floor's
+    /// own vertical depth gradient (`FloorModel::is_far_floor`). Without it any object
+    /// in the far band's hues (desks, cardboard, a brown box) is taken for the line
+    /// while the line is hidden. Not in the paper or the reference (true).
+    pub far_floor_gate: bool,
 
     // ---- recovery relaxations and the confirmation test (Algorithm "recovery")
     /// delta_h += this in relaxed modes (paper 8).
@@ -143,6 +149,7 @@ impl Default for PerceptionParams {
             far_hue_lo: 15,
             far_hue_hi: 40,
             far_min_area_px: 50,
+            far_floor_gate: true,
             recovery_delta_h_extra: 8.0,
             recovery_residual_extra_m: 0.02,
             recovery_lift_gradient: true,

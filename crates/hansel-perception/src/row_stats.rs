@@ -1,0 +1,282 @@
+//! The row statistics of the floor model: a row's median D_r (Eq. row_ema) and its MAD,
+//! exactly as numpy's `median` of the row's values and of their absolute deviations
+//! from that median, computed in f32 as the reference's float32 arrays are.
+//!
+//! Depth from an RGB-D sensor is quantised: the TUM layout stores integer units of
+//! 1/5000 m, and both the TUM reader and the simulator produce `q as f32 * (1/5000)`.
+//! Such values order as their integers `q` do, so a row's median and MAD can be counted
+//! in a histogram of `q` instead of selected: a window of `BINS` units around where
+//! the row was last seen, plus counts below and above it. Each value is checked to be
+//! exactly `q * (1/5000)`; if one is not (a sensor with another depth scale, unquantised
+//! test input) or the answer falls outside the window, the row takes the exact
+//! selection path instead, so the result never depends on the path taken.
+
+use hansel_core::is_valid_depth;
+use hansel_core::tum::TUM_DEPTH_FACTOR;
+
+/// Histogram window, units of 0.2 mm: 0.82 m around the row's last median.
+const BINS: usize = 4096;
+/// Bins per block of the coarse level (the median walk skips empty blocks).
+const BLOCK: usize = 64;
+
+/// Median (numpy's) of the values in `buf`, reordering it. Values are positive finite
+/// f32 stored as their bit patterns, which order as the values do.
+pub(crate) fn median_bits(buf: &mut [u32]) -> Option<f32> {
+    let n = buf.len();
+    if n == 0 {
+        return None;
+    }
+    let k = (n - 1) / 2;
+    let (_, a, right) = buf.select_nth_unstable(k);
+    let a = f32::from_bits(*a);
+    let b = if n % 2 == 0 {
+        right.iter().copied().min().map(f32::from_bits).unwrap_or(a)
+    } else {
+        a
+    };
+    Some(0.5 * (a + b))
+}
+
+/// Median and MAD of positive finite values by selection (the general path).
+fn select_stats(scratch: &mut [u32]) -> Option<(f32, f32)> {
+    let med = median_bits(scratch)?;
+    for v in scratch.iter_mut() {
+        *v = (f32::from_bits(*v) - med).abs().to_bits();
+    }
+    Some((med, median_bits(scratch).unwrap_or(0.0)))
+}
+
+/// Reusable buffers of the row statistics; sized once, allocation-free afterwards.
+#[derive(Clone, Debug)]
+pub(crate) struct RowStats {
+    hist: Vec<u16>,
+    blocks: Vec<u16>,
+    scratch: Vec<u32>,
+    inv: f32,
+}
+
+impl RowStats {
+    pub(crate) fn new(max_values: usize) -> RowStats {
+        RowStats {
+            hist: vec![0; BINS],
+            blocks: vec![0; BINS / BLOCK],
+            scratch: Vec::with_capacity(max_values),
+            // As the TUM reader and the simulator compute it, in f32.
+            inv: 1.0 / TUM_DEPTH_FACTOR as f32,
+        }
+    }
+
+    /// Median and MAD (numpy's, in f32) of the valid depths among every `stride`-th
+    /// value of `row`, `None` without any; `hint` is where the row's median was last
+    /// (metres), if known. Also returns the number of valid values.
+    pub(crate) fn stats(
+        &mut self,
+        row: &[f32],
+        stride: usize,
+        hint: Option<f32>,
+    ) -> (Option<(f32, f32)>, usize) {
+        let stride = stride.max(1);
+        let Some(&first) = row.iter().step_by(stride).find(|z| is_valid_depth(**z)) else {
+            return (None, 0);
+        };
+        // One pass straight into the window centred where the row was last (or on its
+        // first value): the quantisation check, the counts and the bins in use.
+        let centre = hint.filter(|h| h.is_finite()).unwrap_or(first);
+        let lo = (centre * TUM_DEPTH_FACTOR as f32) as i32 - (BINS / 2) as i32;
+        let (mut n, mut below, mut above) = (0usize, 0usize, 0usize);
+        let mut quantised = true;
+        let (mut b0, mut b1) = (BINS, 0usize);
+        let mut i = 0;
+        while i < row.len() {
+            let z = row[i];
+            i += stride;
+            if !is_valid_depth(z) {
+                continue;
+            }
+            // z > 0, so adding 0.5 and truncating rounds (no libm call).
+            let q = (z * TUM_DEPTH_FACTOR as f32 + 0.5) as i32;
+            quantised &= q as f32 * self.inv == z;
+            n += 1;
+            let b = q.wrapping_sub(lo);
+            if b < 0 {
+                below += 1;
+            } else if b as usize >= BINS {
+                above += 1;
+            } else {
+                let b = b as usize;
+                self.hist[b] = self.hist[b].wrapping_add(1);
+                b0 = b0.min(b);
+                b1 = b1.max(b);
+            }
+        }
+        let mut result = None;
+        if b0 <= b1 {
+            if quantised && n < u16::MAX as usize {
+                for blk in b0 / BLOCK..=b1 / BLOCK {
+                    let r = blk * BLOCK..(blk + 1) * BLOCK;
+                    self.blocks[blk] = self.hist[r].iter().sum();
+                }
+                result = self.solve_histogram(lo, n, below, above);
+                self.blocks[b0 / BLOCK..=b1 / BLOCK].fill(0);
+            }
+            self.hist[b0..=b1].fill(0);
+        }
+        if result.is_none() {
+            self.scratch.clear();
+            self.scratch.extend(
+                row.iter()
+                    .step_by(stride)
+                    .filter(|z| is_valid_depth(**z))
+                    .map(|z| z.to_bits()),
+            );
+            result = select_stats(&mut self.scratch);
+        }
+        (result, n)
+    }
+
+    fn solve_histogram(&self, lo: i32, n: usize, below: usize, above: usize) -> Option<(f32, f32)> {
+        let inside = n - below - above;
+        let (k1, k2) = ((n - 1) / 2, n / 2);
+        if below > k1 || below + inside <= k2 {
+            return None;
+        }
+        // The k1-th and k2-th values (0-based) of the whole row.
+        let nth = |k: usize| -> usize {
+            let mut seen = below;
+            let mut blk = 0;
+            while seen + self.blocks[blk] as usize <= k {
+                seen += self.blocks[blk] as usize;
+                blk += 1;
+            }
+            let mut b = blk * BLOCK;
+            loop {
+                seen += self.hist[b] as usize;
+                if seen > k {
+                    return b;
+                }
+                b += 1;
+            }
+        };
+        let (ba, bb) = (nth(k1), nth(k2));
+        let val = |b: usize| (lo + b as i32) as f32 * self.inv;
+        let med = 0.5 * (val(ba) + val(bb));
+        // Deviations |z - med| in f32 grow away from the median on either side: merge
+        // the two sides outward and stop at ranks k1 and k2 of the deviations.
+        // Left side: bins at or below the median value; right side: above it.
+        let split = if val(bb) <= med { bb } else { ba };
+        let mut l = split as isize; // next left bin to take
+        let mut r = split + 1; // next right bin to take
+        let (mut lcount, mut rcount) = (0u16, 0u16); // taken from the current bin
+        let mut rank = 0usize;
+        let mut d1 = None;
+        loop {
+            // Next candidate deviation on each side (skip empty bins).
+            while l >= 0 && lcount >= self.hist[l as usize] {
+                l -= 1;
+                lcount = 0;
+            }
+            while r < BINS && rcount >= self.hist[r] {
+                r += 1;
+                rcount = 0;
+            }
+            let dl = (l >= 0).then(|| (val(l as usize) - med).abs());
+            let dr = (r < BINS).then(|| (val(r) - med).abs());
+            // Values outside the window deviate more than anything inside on their side;
+            // once a side with such values is exhausted, its next value is unknown.
+            let left_open = l < 0 && below > 0;
+            let right_open = r >= BINS && above > 0;
+            let d = match (dl, dr) {
+                (Some(a), Some(b)) => {
+                    if a <= b {
+                        lcount += 1;
+                        a
+                    } else {
+                        rcount += 1;
+                        b
+                    }
+                }
+                (Some(a), None) if !right_open => {
+                    lcount += 1;
+                    a
+                }
+                (None, Some(b)) if !left_open => {
+                    rcount += 1;
+                    b
+                }
+                _ => return None,
+            };
+            if rank == k1 {
+                d1 = Some(d);
+            }
+            if rank == k2 {
+                let a = d1.unwrap_or(d);
+                return Some((med, 0.5 * (a + d)));
+            }
+            rank += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reference(v: &[f32]) -> Option<(f32, f32)> {
+        let mut s: Vec<u32> = v.iter().map(|z| z.to_bits()).collect();
+        select_stats(&mut s)
+    }
+
+    #[test]
+    fn median_is_numpys() {
+        let mut v: Vec<u32> = [3.0f32, 1.0, 2.0, 10.0]
+            .iter()
+            .map(|x| x.to_bits())
+            .collect();
+        assert_eq!(median_bits(&mut v), Some(2.5));
+        let mut v: Vec<u32> = [3.0f32, 1.0, 2.0].iter().map(|x| x.to_bits()).collect();
+        assert_eq!(median_bits(&mut v), Some(2.0));
+        assert_eq!(median_bits(&mut []), None);
+    }
+
+    /// The counting path equals selection on quantised rows of every shape: narrow,
+    /// wide, bimodal, with values outside the window, with and without a good hint.
+    #[test]
+    fn counting_equals_selection() {
+        let inv = 1.0 / TUM_DEPTH_FACTOR as f32;
+        let mut rs = RowStats::new(640);
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as u32
+        };
+        for case in 0..3000 {
+            let n = 1 + (next() % 640) as usize;
+            let centre = 1000 + (next() % 30000) as i32;
+            let spread: i32 = [3, 40, 600, 5000, 20000][case % 5];
+            let mut v: Vec<f32> = (0..n)
+                .map(|i| {
+                    let mut q = centre + (next() % (2 * spread + 1) as u32) as i32 - spread;
+                    if case % 7 == 0 && i % 3 == 0 {
+                        q = centre / 2; // a second mode: an object in the row
+                    }
+                    q.max(1) as f32 * inv
+                })
+                .collect();
+            if case % 11 == 0 {
+                v[0] = 1.23456; // not quantised: the whole row selects
+            }
+            let hint = match case % 3 {
+                0 => None,
+                1 => Some(centre as f32 * inv),
+                _ => Some((centre + 3000) as f32 * inv),
+            };
+            let (got, m) = rs.stats(&v, 1, hint);
+            assert_eq!(m, n);
+            assert_eq!(got, reference(&v), "case {case}: n {n} spread {spread}");
+        }
+        assert_eq!(rs.stats(&[], 1, None), (None, 0));
+        assert_eq!(rs.stats(&[0.0, f32::NAN], 1, None), (None, 0));
+    }
+}
