@@ -168,10 +168,10 @@ fn an_obstacle_fault_places_a_box_on_the_line_ahead_and_removes_it() {
 fn driving_into_an_obstacle_is_a_collision_and_stops_the_robot() {
     let scene = Arc::new(builtin::scene("oval", "office").unwrap());
     let mut cfg = EpisodeConfig::new(0, FaultKind::None);
-    // Face the blue box at (0, -1.06) from 0.5 m below it.
+    // Face the blue box at (0, -1.09) from 0.5 m below it.
     cfg.start = Some(Pose2::new(
         0.0,
-        -1.06 - 0.125 - 0.5,
+        -1.09 - 0.125 - 0.5,
         std::f64::consts::FRAC_PI_2,
     ));
     let mut s = Simulation::new(scene, cfg).unwrap();
@@ -189,7 +189,7 @@ fn driving_into_an_obstacle_is_a_collision_and_stops_the_robot() {
     let (with, at) = hit.expect("no collision");
     assert_eq!(with, "course obstacle[0]");
     // Front of the footprint (0.08 m ahead of the axle) at the box's face.
-    assert!((at.y + 0.08 - (-1.06 - 0.125)).abs() < 0.01, "{at:?}");
+    assert!((at.y + 0.08 - (-1.09 - 0.125)).abs() < 0.01, "{at:?}");
     let y = s.robot().pose.y;
     for _ in 0..10 {
         s.step(WheelCommand::new(0.5, 0.5));

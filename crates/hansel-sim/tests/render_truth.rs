@@ -116,13 +116,13 @@ fn the_line_appears_where_its_geometry_projects() {
 
 #[test]
 fn an_obstacle_occludes_the_floor_and_its_depth_is_its_distance() {
-    // The oval's blue box stands at (0.0, -1.06), 0.25 m cube. Face it from 0.6 m away.
+    // The oval's blue box stands at (0.0, -1.09), 0.25 m cube. Face it from 0.6 m away.
     let scene = builtin::scene("oval", "office").unwrap();
     let k = Intrinsics::paper();
-    let robot = Pose2::new(0.0, -1.06 - 0.125 - 0.6 - 0.05, std::f64::consts::FRAC_PI_2);
+    let robot = Pose2::new(0.0, -1.09 - 0.125 - 0.6 - 0.05, std::f64::consts::FRAC_PI_2);
     let (f, cam) = render(&scene, robot, SensorModel::noiseless(), 0);
     let world_to_cam = cam.inverse();
-    let face = [0.0, -1.06 - 0.125, 0.12];
+    let face = [0.0, -1.09 - 0.125, 0.12];
     let pc = world_to_cam.transform_point(face);
     let uv = k.project(pc).unwrap();
     let (u, v) = (uv[0].round() as u32, uv[1].round() as u32);

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod run_cmd;
 mod sim_cmd;
 
 #[derive(Parser)]
@@ -23,6 +24,35 @@ enum Cmd {
     /// The headless simulator: render frames, drive courses, make datasets.
     #[command(subcommand)]
     Sim(SimCmd),
+    /// The closed loop in the simulator: the controller drives the course. Writes
+    /// events.jsonl, ticks.jsonl, groundtruth.txt and vo.txt (TUM), map.png and, with
+    /// --frames, frames/ with the masks drawn over.
+    Run {
+        #[arg(long, default_value = "oval")]
+        course: String,
+        #[arg(long, default_value = "office")]
+        world: String,
+        /// Controller profile: paper, tuned, naive, or a profile file.
+        #[arg(long, default_value = "tuned")]
+        profile: String,
+        /// Fault protocol: none, paper, gap, kidnap, obstacle.
+        #[arg(long, default_value = "none")]
+        fault: String,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// Also write every camera frame with the masks drawn over.
+        #[arg(long)]
+        frames: bool,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Prints every parameter of a controller profile as TOML.
+    Params {
+        #[arg(long, default_value = "tuned")]
+        profile: String,
+    },
 }
 
 #[derive(Subcommand)]
@@ -79,5 +109,25 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Sim(c) => sim_cmd::run(c),
+        Cmd::Run {
+            course,
+            world,
+            profile,
+            fault,
+            seed,
+            seconds,
+            frames,
+            out,
+        } => run_cmd::run(run_cmd::RunArgs {
+            course: &course,
+            world: &world,
+            profile: &profile,
+            fault: &fault,
+            seed,
+            seconds,
+            frames,
+            out: &out,
+        }),
+        Cmd::Params { profile } => run_cmd::params(&profile),
     }
 }

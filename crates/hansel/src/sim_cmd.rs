@@ -71,7 +71,11 @@ fn write_frame_pngs(frame: &RgbdFrame, out: &Path) -> Result<()> {
         .map(|&z| metres_to_raw(z, TUM_DEPTH_FACTOR as f32))
         .collect();
     pngio::write_depth16(&out.join("depth.png"), frame.width, frame.height, &raw)?;
-    let vis: Vec<u8> = frame.depth_m.iter().flat_map(|&z| depth_colour(z, 4.0)).collect();
+    let vis: Vec<u8> = frame
+        .depth_m
+        .iter()
+        .flat_map(|&z| depth_colour(z, 4.0))
+        .collect();
     pngio::write_rgb8(&out.join("depth_vis.png"), frame.width, frame.height, &vis)?;
     Ok(())
 }

@@ -1,0 +1,325 @@
+//! The MAPE-K tick: `Controller::tick(&RgbdFrame) -> TickOutput` runs Monitor (validate
+//! the frame and its stamp), Analyze (line tracker, obstacle fusion, visual odometry,
+//! knowledge base), Plan (the Decision Layer, P1 > P2 > P3) and Execute (the clipped
+//! wheel command) in one call, as the paper's 50 ms tick does.
+//!
+//! Time comes only from frame stamps; nothing here reads a clock. A tick never fails:
+//! a frame that cannot be used becomes a stop command and a `FrameRejected` event, and
+//! every command leaves clipped and finite.
+
+use hansel_core::{Detections, Intrinsics, Pose2, RgbdFrame, Stamp, WheelCommand};
+use hansel_odometry::{CameraMount, LineMap, StepOutcome, VisualOdometry};
+use hansel_perception::{LineObservation, LineSource, ObstacleReport, Perception, TrackerMode};
+use serde::Serialize;
+
+use crate::decision::{Cues, DecisionLayer, LineCue, Phase, Threat};
+use crate::events::{secs, Behaviour, Event};
+use crate::params::ControlParams;
+use crate::ControlError;
+
+/// Half the robot's footprint width, metres (PROTOCOL.md: 0.14 m wide).
+const ROBOT_HALF_WIDTH_M: f64 = 0.07;
+
+/// The stages of a tick, for callers that time them (`hansel bench tick`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TickStage {
+    /// Monitor: frame and stamp checks.
+    Monitor,
+    /// HSV conversion, hue model, colour mask.
+    HsvMasks,
+    /// Per-row floor model, plane fit, floor gate.
+    FloorModel,
+    /// Near/far masks, median blur, connected components.
+    Components,
+    /// Geometric and semantic obstacles, fused and ranked.
+    Obstacles,
+    /// Visual odometry and breadcrumbs.
+    Odometry,
+    /// Decision layer and actuation.
+    Plan,
+}
+
+/// Told when each stage of a tick ends (the controller itself has no clock).
+pub trait StageProbe {
+    fn stage_done(&mut self, stage: TickStage);
+}
+
+/// A probe that does nothing.
+pub struct NoProbe;
+
+impl StageProbe for NoProbe {
+    fn stage_done(&mut self, _: TickStage) {}
+}
+
+/// What a tick saw and decided, for logs and plots.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Diagnostics {
+    pub t_s: f64,
+    pub line_source: Option<&'static str>,
+    pub lateral_error: Option<f64>,
+    pub near_area_px: u32,
+    pub confirming: bool,
+    pub hue_ref: Option<f32>,
+    pub camera_height_m: Option<f64>,
+    pub obstacle_m: Option<f64>,
+    pub threat_m: Option<f64>,
+    pub vo_updated: bool,
+    pub vo_pose: Pose2,
+    pub crumbs: usize,
+    pub mode: Option<&'static str>,
+}
+
+/// The result of one tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TickOutput {
+    pub command: WheelCommand,
+    pub behaviour: Behaviour,
+    pub events: Vec<Event>,
+    pub diagnostics: Diagnostics,
+}
+
+/// The controller and its knowledge base (h* and the floor model live in the tracker,
+/// the breadcrumbs in `line_map`, the timers in the decision layer).
+pub struct Controller {
+    k: Intrinsics,
+    params: ControlParams,
+    perception: Perception,
+    report: ObstacleReport,
+    vo: VisualOdometry,
+    line_map: LineMap,
+    decision: DecisionLayer,
+    last_stamp: Option<Stamp>,
+    detections: Option<Detections>,
+    pose: Pose2,
+}
+
+impl Controller {
+    pub fn new(
+        k: Intrinsics,
+        mount: CameraMount,
+        params: ControlParams,
+    ) -> Result<Controller, ControlError> {
+        params.validate()?;
+        k.validate()?;
+        Ok(Controller {
+            perception: Perception::new(params.perception.clone(), &k)?,
+            report: ObstacleReport::new(),
+            vo: VisualOdometry::new(k, mount, params.odometry.clone())?,
+            line_map: LineMap::new(params.breadcrumbs.spacing_m, params.breadcrumbs.capacity)?,
+            decision: DecisionLayer::new(params.clone()),
+            last_stamp: None,
+            detections: None,
+            pose: Pose2::IDENTITY,
+            k,
+            params,
+        })
+    }
+
+    pub fn params(&self) -> &ControlParams {
+        &self.params
+    }
+    pub fn line_map(&self) -> &LineMap {
+        &self.line_map
+    }
+    pub fn phase(&self) -> Phase {
+        self.decision.phase()
+    }
+    pub fn perception(&self) -> &Perception {
+        &self.perception
+    }
+    /// The robot pose the visual odometry believes.
+    pub fn pose(&self) -> Pose2 {
+        self.pose
+    }
+
+    /// The latest semantic detections (from a detector running at its own rate); they
+    /// are fused with the depth of the next frame unless too old.
+    pub fn set_detections(&mut self, d: Detections) {
+        self.detections = Some(d);
+    }
+
+    /// One MAPE-K tick.
+    pub fn tick(&mut self, frame: &RgbdFrame) -> TickOutput {
+        self.tick_probed(frame, &mut NoProbe)
+    }
+
+    /// One tick, telling `probe` as each stage ends.
+    pub fn tick_probed(&mut self, frame: &RgbdFrame, probe: &mut dyn StageProbe) -> TickOutput {
+        let now = frame.stamp;
+        let mut events = Vec::new();
+        let mut diag = Diagnostics {
+            t_s: secs(now),
+            ..Diagnostics::default()
+        };
+        // ---- Monitor
+        let mut stop_this_tick = false;
+        if let Err(e) = frame.validate_for(&self.k) {
+            return self.safe_stop(now, format!("{e}"), events, diag);
+        }
+        if let Some(prev) = self.last_stamp {
+            let gap = now.secs_since(prev);
+            if gap <= 0.0 {
+                return self.safe_stop(
+                    now,
+                    format!("stamp {now} is not after the previous {prev}"),
+                    events,
+                    diag,
+                );
+            }
+            if gap > self.params.safety.max_stamp_gap_s {
+                events.push(Event::StampGap {
+                    t_s: secs(now),
+                    gap_s: gap,
+                });
+                stop_this_tick = true;
+            }
+        }
+        self.last_stamp = Some(now);
+        probe.stage_done(TickStage::Monitor);
+
+        // ---- Analyze
+        let mode = self.decision.mode(now);
+        diag.mode = Some(mode_name(mode));
+        let line = match self.analyze_line(frame, mode, probe) {
+            Ok(l) => l,
+            Err(e) => return self.safe_stop(now, e, events, diag),
+        };
+        let detections = self.detections.as_ref();
+        if let Err(e) = self
+            .perception
+            .obstacle_stage(frame, detections, &mut self.report)
+        {
+            return self.safe_stop(now, format!("obstacles: {e}"), events, diag);
+        }
+        let threat = self.threat();
+        probe.stage_done(TickStage::Obstacles);
+        match self.vo.step(frame) {
+            Ok(step) => {
+                self.pose = step.robot;
+                diag.vo_updated = matches!(step.outcome, StepOutcome::Updated(_));
+            }
+            Err(_) => diag.vo_updated = false,
+        }
+        if self.decision.following() {
+            self.line_map
+                .update(self.pose, line.source == LineSource::Near);
+        }
+        probe.stage_done(TickStage::Odometry);
+
+        // ---- Plan
+        let r = &self.params.recovery;
+        let cue = LineCue {
+            source: line.source,
+            error: line.lateral_error(),
+            confirming: line.confirmation.confirmed(),
+            candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
+        };
+        let cues = Cues {
+            stamp: now,
+            line: cue,
+            threat: threat.map(|d| Threat { distance_m: d }),
+            gap_side: self.report.gap.wider_side(),
+            pose: self.pose,
+        };
+        let plan = self.decision.plan(&cues, &mut self.line_map, &mut events);
+
+        // ---- Execute: clipped, finite, and stopped after a stamp gap.
+        let mut command = plan.command.clipped(self.params.line_following.wheel_max);
+        let mut behaviour = plan.behaviour;
+        if stop_this_tick {
+            command = WheelCommand::STOP;
+            behaviour = Behaviour::SafeStop;
+        }
+        probe.stage_done(TickStage::Plan);
+        diag.line_source = Some(source_name(line.source));
+        diag.lateral_error = cue.error;
+        diag.near_area_px = line.near.map_or(0, |b| b.area_px);
+        diag.confirming = cue.confirming;
+        diag.hue_ref = line.hue_ref;
+        diag.camera_height_m = line.plane.map(|p| p.camera_height_m());
+        diag.obstacle_m = self.report.nearest().map(|o| o.distance_m as f64);
+        diag.threat_m = threat;
+        diag.vo_pose = self.pose;
+        diag.crumbs = self.line_map.len();
+        TickOutput {
+            command,
+            behaviour,
+            events,
+            diagnostics: diag,
+        }
+    }
+
+    fn analyze_line(
+        &mut self,
+        frame: &RgbdFrame,
+        mode: TrackerMode,
+        probe: &mut dyn StageProbe,
+    ) -> Result<LineObservation, String> {
+        let t = &mut self.perception.tracker;
+        t.hsv_masks(frame, mode)
+            .map_err(|e| format!("line tracker: {e}"))?;
+        probe.stage_done(TickStage::HsvMasks);
+        t.floor_stage(frame)
+            .map_err(|e| format!("floor model: {e}"))?;
+        probe.stage_done(TickStage::FloorModel);
+        let line = t
+            .components(frame)
+            .map_err(|e| format!("line tracker: {e}"))?;
+        probe.stage_done(TickStage::Components);
+        Ok(line)
+    }
+
+    /// The nearest reported obstacle whose lateral extent reaches the robot's straight
+    /// path (footprint half-width plus `threat_clearance_m`), as a distance.
+    fn threat(&self) -> Option<f64> {
+        let half = ROBOT_HALF_WIDTH_M + self.params.avoidance.threat_clearance_m;
+        self.report
+            .obstacles
+            .iter()
+            .filter(|o| {
+                let z = o.distance_m as f64;
+                let x0 = (o.bbox.x0 as f64 - self.k.cx) * z / self.k.fx;
+                let x1 = (o.bbox.x1 as f64 - self.k.cx) * z / self.k.fx;
+                z.is_finite() && x1 >= -half && x0 <= half
+            })
+            .map(|o| o.distance_m as f64)
+            .fold(None, |best: Option<f64>, d| {
+                Some(best.map_or(d, |b| b.min(d)))
+            })
+    }
+
+    fn safe_stop(
+        &mut self,
+        now: Stamp,
+        reason: String,
+        mut events: Vec<Event>,
+        diag: Diagnostics,
+    ) -> TickOutput {
+        events.push(Event::FrameRejected {
+            t_s: secs(now),
+            reason,
+        });
+        TickOutput {
+            command: WheelCommand::STOP,
+            behaviour: Behaviour::SafeStop,
+            events,
+            diagnostics: diag,
+        }
+    }
+}
+
+fn source_name(s: LineSource) -> &'static str {
+    match s {
+        LineSource::Near => "near",
+        LineSource::Far => "far",
+        LineSource::Lost => "lost",
+    }
+}
+
+fn mode_name(m: TrackerMode) -> &'static str {
+    match m {
+        TrackerMode::Normal => "normal",
+        TrackerMode::Recovery => "recovery",
+        TrackerMode::PostRecoveryRelaxed => "post_recovery_relaxed",
+    }
+}

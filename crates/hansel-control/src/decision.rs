@@ -1,0 +1,665 @@
+//! Phase 3, the Decision Layer (Plan): one behaviour per tick by priority, P1 obstacle
+//! avoidance > P2 line following > P3 two-stage recovery, over the knowledge base's
+//! timers. This is the algorithm alone: it reads the tick's cues (what Analyze found)
+//! and returns a command; it owns no perception, no odometry and no clock, so it can
+//! be driven by scripted inputs (see the tests).
+//!
+//! Algorithm "recovery" as implemented:
+//!
+//! 1. The line cues (near or far mask) absent for the grace window (0.6 s) with no
+//!    obstacle blocking: declare the line lost, hold h* (the tracker's `Recovery`
+//!    mode), push the VO pose (paper profile).
+//! 2. Stage 1, spin and search, at most T_spin (2.0 s) of spinning at the angular
+//!    fraction (0.65) with relaxed thresholds; N_confirm (5) consecutive frames must
+//!    pass the confirmation test (near blob >= 900 px, centroid in the lower image).
+//!    **The spin rule that lets the confirmation happen**: at 0.65 the robot turns
+//!    about 310 deg/s and the line crosses the 55 deg view in under 4 frames. So while
+//!    any relaxed near blob of at least `candidate_area_px` is in view the spin slows to
+//!    `candidate_spin_fraction`, and while frames confirm it stops; ticks spent so
+//!    holding do not count against T_spin. A count broken by a failing frame restarts
+//!    at 0 (Algorithm "recovery": `stability_count <- 0`).
+//! 3. A confirmation: stop for the stabilisation hold (0.6 s), then follow with relaxed
+//!    thresholds for 0.8 s. If the line is gone when the hold ends, the cycle counts as
+//!    a failed attempt.
+//! 4. Stage 1 out of time: one more attempt spent; at N_max (3) attempts, stop and fail
+//!    (`budget_exhausted`). Otherwise Stage 2: drive to the nearest breadcrumb more than
+//!    0.10 m away (Eq. nav, T_step 8 s), then Stage 1 again.
+
+use hansel_core::{Pose2, Stamp, WheelCommand};
+use hansel_odometry::LineMap;
+use hansel_perception::{LineSource, Side, TrackerMode};
+
+use crate::events::{secs, Behaviour, Event, FailReason};
+use crate::line_following::{pd_command, twist};
+use crate::navigation::{drive_to, turn_to};
+use crate::params::{ControlParams, RecoveryStrategy, SpinDirection};
+
+/// What Analyze found in this tick's frame, for the Decision Layer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cues {
+    pub stamp: Stamp,
+    pub line: LineCue,
+    /// The nearest obstacle in the robot's way, if any.
+    pub threat: Option<Threat>,
+    /// The side with more free depth in the forward corridor.
+    pub gap_side: Option<Side>,
+    /// The robot's pose from visual odometry.
+    pub pose: Pose2,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineCue {
+    pub source: LineSource,
+    /// e_k of Eq. (pid), from the followed blob.
+    pub error: Option<f64>,
+    /// This frame passes the confirmation test.
+    pub confirming: bool,
+    /// A near blob of at least `candidate_area_px` is in view.
+    pub candidate: bool,
+}
+
+impl LineCue {
+    pub fn lost() -> LineCue {
+        LineCue {
+            source: LineSource::Lost,
+            error: None,
+            confirming: false,
+            candidate: false,
+        }
+    }
+    pub fn visible(&self) -> bool {
+        self.source != LineSource::Lost
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Threat {
+    pub distance_m: f64,
+}
+
+/// Where recovery stands.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Phase {
+    Following,
+    Stage1 {
+        cycle: u32,
+        spun_s: f64,
+        count: u32,
+        clockwise: bool,
+    },
+    Stage2 {
+        cycle: u32,
+        started: Stamp,
+        target: Pose2,
+        count: u32,
+    },
+    AlignCrumb {
+        cycle: u32,
+        started: Stamp,
+        heading: f64,
+    },
+    Stabilize {
+        until: Stamp,
+        cycle: u32,
+    },
+    Failed,
+}
+
+/// P1's state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Avoid {
+    pivot_since: Option<Stamp>,
+    /// Since when the clearance has been above the resume distance.
+    clear_since: Option<Stamp>,
+}
+
+/// The Decision Layer and the timers of the knowledge base.
+#[derive(Clone, Debug)]
+pub struct DecisionLayer {
+    p: ControlParams,
+    phase: Phase,
+    /// Since when both line masks have been empty (the grace window's clock).
+    lost_since: Option<Stamp>,
+    /// When the loss was declared (recovery start).
+    recovery_start: Option<Stamp>,
+    post_relax_until: Option<Stamp>,
+    avoid: Option<Avoid>,
+    pivot_cooldown_until: Option<Stamp>,
+    e_prev: f64,
+    /// The line was last seen right of the image centre.
+    last_seen_right: bool,
+    last_follow: WheelCommand,
+    last_tick: Option<Stamp>,
+    /// The VO heading when the line was last followed (for `reject_reversed`).
+    heading_at_loss: f64,
+}
+
+/// The decision of one tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    pub command: WheelCommand,
+    pub behaviour: Behaviour,
+}
+
+impl DecisionLayer {
+    pub fn new(p: ControlParams) -> DecisionLayer {
+        DecisionLayer {
+            p,
+            phase: Phase::Following,
+            lost_since: None,
+            recovery_start: None,
+            post_relax_until: None,
+            avoid: None,
+            pivot_cooldown_until: None,
+            e_prev: 0.0,
+            last_seen_right: false,
+            last_follow: WheelCommand::STOP,
+            last_tick: None,
+            heading_at_loss: 0.0,
+        }
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn params(&self) -> &ControlParams {
+        &self.p
+    }
+
+    /// True while plain line following runs (breadcrumbs are dropped only then).
+    pub fn following(&self) -> bool {
+        matches!(self.phase, Phase::Following) && self.avoid.is_none()
+    }
+
+    /// When the current recovery began, if one is running.
+    pub fn recovery_start(&self) -> Option<Stamp> {
+        self.recovery_start
+    }
+
+    /// The tracker mode for the frame of the tick at `now`.
+    pub fn mode(&self, now: Stamp) -> TrackerMode {
+        match self.phase {
+            Phase::Following => match self.post_relax_until {
+                Some(t) if now < t => TrackerMode::PostRecoveryRelaxed,
+                _ => TrackerMode::Normal,
+            },
+            Phase::Failed => TrackerMode::Normal,
+            _ => TrackerMode::Recovery,
+        }
+    }
+
+    /// One Plan phase: the behaviour and command for `cues`.
+    pub fn plan(&mut self, cues: &Cues, crumbs: &mut LineMap, events: &mut Vec<Event>) -> Plan {
+        let now = cues.stamp;
+        let dt = self.last_tick.map_or(0.0, |t| now.secs_since(t).max(0.0));
+        self.last_tick = Some(now);
+        if self.phase == Phase::Failed {
+            return Plan {
+                command: WheelCommand::STOP,
+                behaviour: Behaviour::Failed,
+            };
+        }
+        // The grace window's clock runs whatever else happens.
+        self.track_loss(cues, events);
+        // P1 takes precedence over everything.
+        if let Some(plan) = self.avoidance(cues, events) {
+            return plan;
+        }
+        match self.phase {
+            Phase::Following => self.follow(cues, crumbs, events),
+            Phase::Stage1 { .. } => self.stage1(cues, dt, crumbs, events),
+            Phase::Stage2 { .. } => self.stage2(cues, crumbs, events),
+            Phase::AlignCrumb { .. } => self.align(cues, events),
+            Phase::Stabilize { .. } => self.stabilize(cues, events),
+            Phase::Failed => unreachable_stop(),
+        }
+    }
+
+    fn track_loss(&mut self, cues: &Cues, events: &mut Vec<Event>) {
+        if cues.line.visible() {
+            if self.lost_since.take().is_some() && self.phase == Phase::Following {
+                events.push(Event::GraceEnded {
+                    t_s: secs(cues.stamp),
+                });
+            }
+        } else if self.lost_since.is_none() {
+            self.lost_since = Some(cues.stamp);
+            if self.phase == Phase::Following {
+                self.heading_at_loss = cues.pose.theta;
+                events.push(Event::GraceStarted {
+                    t_s: secs(cues.stamp),
+                });
+            }
+        }
+    }
+
+    // ---- P1
+    fn avoidance(&mut self, cues: &Cues, events: &mut Vec<Event>) -> Option<Plan> {
+        let a = &self.p.avoidance;
+        let now = cues.stamp;
+        let d = cues.threat.map(|t| t.distance_m);
+        match self.avoid {
+            None => {
+                let d = d.filter(|d| *d <= a.d_warn_m)?;
+                self.avoid = Some(Avoid {
+                    pivot_since: None,
+                    clear_since: None,
+                });
+                events.push(Event::AvoidStarted {
+                    t_s: secs(now),
+                    distance_m: d,
+                    pivot: d <= a.d_near_m,
+                });
+            }
+            Some(mut st) => {
+                if d.is_none_or(|d| d > a.resume_clearance_m) {
+                    let since = *st.clear_since.get_or_insert(now);
+                    if now.secs_since(since) >= a.release_s - 1e-9 {
+                        self.avoid = None;
+                        events.push(Event::AvoidEnded { t_s: secs(now) });
+                        // Resume following without a derivative kick.
+                        if let Some(e) = cues.line.error {
+                            self.e_prev = e;
+                        }
+                        return None;
+                    }
+                } else {
+                    st.clear_since = None;
+                }
+                self.avoid = Some(st);
+            }
+        }
+        let mut st = self.avoid.unwrap_or(Avoid {
+            pivot_since: None,
+            clear_since: None,
+        });
+        let turn_left = !matches!(cues.gap_side, Some(Side::Right));
+        let near = d.is_some_and(|d| d <= a.d_near_m);
+        let cooling = self.pivot_cooldown_until.is_some_and(|t| now < t);
+        match st.pivot_since {
+            None if near && !cooling => st.pivot_since = Some(now),
+            Some(since) => {
+                let held = now.secs_since(since);
+                if held >= a.pivot_max_s {
+                    st.pivot_since = None;
+                    self.pivot_cooldown_until = Some(now.add_secs(a.pivot_cooldown_s));
+                } else if held >= a.pivot_min_s && !near {
+                    st.pivot_since = None;
+                }
+            }
+            None => {}
+        }
+        self.avoid = Some(st);
+        let lim = self.p.line_following.wheel_max;
+        let sign = if turn_left { 1.0 } else { -1.0 };
+        Some(if st.pivot_since.is_some() {
+            Plan {
+                command: twist(0.0, sign * a.pivot_turn, lim),
+                behaviour: Behaviour::AvoidPivot,
+            }
+        } else {
+            // Slow, steer toward the larger gap; keep the line's PD term while it is in
+            // view, so that passing an obstacle does not throw the line away.
+            let lf = &self.p.line_following;
+            let v = lf.v_base * a.warn_speed_scale;
+            let u_line = cues.line.error.map_or(0.0, |e| lf.kp * e);
+            Plan {
+                command: twist(v, sign * a.warn_turn - u_line, lim),
+                behaviour: Behaviour::AvoidWarn,
+            }
+        })
+    }
+
+    // ---- P2 and the grace window
+    /// P2 on this tick's blob, if the line is in view.
+    fn pd(&mut self, cues: &Cues) -> Option<Plan> {
+        let e = cues.line.error.filter(|_| cues.line.visible())?;
+        let far = cues.line.source == LineSource::Far;
+        let cmd = pd_command(&self.p.line_following, e, self.e_prev, far);
+        self.e_prev = e;
+        self.last_seen_right = e > 0.0;
+        self.last_follow = cmd;
+        Some(Plan {
+            command: cmd,
+            behaviour: if far {
+                Behaviour::FollowFar
+            } else {
+                Behaviour::Follow
+            },
+        })
+    }
+
+    fn follow(&mut self, cues: &Cues, crumbs: &mut LineMap, events: &mut Vec<Event>) -> Plan {
+        let now = cues.stamp;
+        if let Some(plan) = self.pd(cues) {
+            return plan;
+        }
+        let since = self.lost_since.unwrap_or(now);
+        if now.secs_since(since) < self.p.recovery.grace_s - 1e-9 {
+            return Plan {
+                command: self.last_follow,
+                behaviour: Behaviour::Grace,
+            };
+        }
+        // Algorithm "recovery", first call: mark lost, freeze h*, record t_start.
+        events.push(Event::LineLost {
+            t_s: secs(now),
+            pose: cues.pose,
+        });
+        self.recovery_start = Some(now);
+        if self.p.recovery.push_pose_on_loss {
+            crumbs.push(cues.pose);
+        }
+        self.start_stage1(0, now, events)
+    }
+
+    fn spin_clockwise(&self) -> bool {
+        match self.p.recovery.spin_direction {
+            SpinDirection::LastSeen => self.last_seen_right,
+            SpinDirection::Left => false,
+        }
+    }
+
+    fn start_stage1(&mut self, cycle: u32, now: Stamp, events: &mut Vec<Event>) -> Plan {
+        let clockwise = self.spin_clockwise();
+        self.phase = Phase::Stage1 {
+            cycle,
+            spun_s: 0.0,
+            count: 0,
+            clockwise,
+        };
+        events.push(Event::Stage1Started {
+            t_s: secs(now),
+            cycle,
+            clockwise,
+        });
+        Plan {
+            command: self.spin_command(clockwise, self.p.recovery.spin_fraction),
+            behaviour: Behaviour::Spin,
+        }
+    }
+
+    fn spin_command(&self, clockwise: bool, fraction: f64) -> WheelCommand {
+        let s = if clockwise { -fraction } else { fraction };
+        twist(0.0, s, self.p.line_following.wheel_max)
+    }
+
+    /// Counts consecutive confirming frames; returns the new count.
+    fn count_confirmation(&self, count: u32, cues: &Cues) -> u32 {
+        if cues.line.confirming && !self.reversed(cues) {
+            count + 1
+        } else {
+            0
+        }
+    }
+
+    /// True when `reject_reversed` is on and the robot faces back along the line.
+    fn reversed(&self, cues: &Cues) -> bool {
+        let r = &self.p.recovery;
+        r.reject_reversed
+            && hansel_core::pose::wrap_angle(cues.pose.theta - self.heading_at_loss).abs()
+                > r.reversal_limit_deg.to_radians()
+    }
+
+    fn reacquired(&mut self, cycle: u32, stage: u8, now: Stamp, events: &mut Vec<Event>) -> Plan {
+        events.push(Event::Reacquired {
+            t_s: secs(now),
+            cycle,
+            stage,
+        });
+        self.phase = Phase::Stabilize {
+            until: now.add_secs(self.p.recovery.stabilize_s),
+            cycle,
+        };
+        Plan {
+            command: WheelCommand::STOP,
+            behaviour: Behaviour::Stabilize,
+        }
+    }
+
+    fn stage1(
+        &mut self,
+        cues: &Cues,
+        dt: f64,
+        crumbs: &mut LineMap,
+        events: &mut Vec<Event>,
+    ) -> Plan {
+        let Phase::Stage1 {
+            cycle,
+            mut spun_s,
+            count,
+            clockwise,
+        } = self.phase
+        else {
+            return unreachable_stop();
+        };
+        let r = &self.p.recovery;
+        let now = cues.stamp;
+        let count = self.count_confirmation(count, cues);
+        if count >= r.n_confirm {
+            return self.reacquired(cycle, 1, now, events);
+        }
+        let (command, behaviour) = if count > 0 && r.hold_on_candidate {
+            (WheelCommand::STOP, Behaviour::Confirming)
+        } else if cues.line.candidate && r.hold_on_candidate && !self.reversed(cues) {
+            spun_s += dt;
+            (
+                self.spin_command(clockwise, r.candidate_spin_fraction),
+                Behaviour::Spin,
+            )
+        } else {
+            spun_s += dt;
+            (
+                self.spin_command(clockwise, r.spin_fraction),
+                Behaviour::Spin,
+            )
+        };
+        let naive = r.strategy == RecoveryStrategy::Naive;
+        if !naive && spun_s >= r.spin_max_s - 1e-9 {
+            events.push(Event::Stage1Timeout {
+                t_s: secs(now),
+                cycle,
+            });
+            return self.after_failed_attempt(cycle, cues, crumbs, events);
+        }
+        self.phase = Phase::Stage1 {
+            cycle,
+            spun_s,
+            count,
+            clockwise,
+        };
+        Plan { command, behaviour }
+    }
+
+    /// An attempt (a Stage 1, or a stabilisation that lost the line) failed.
+    fn after_failed_attempt(
+        &mut self,
+        cycle: u32,
+        cues: &Cues,
+        crumbs: &mut LineMap,
+        events: &mut Vec<Event>,
+    ) -> Plan {
+        let now = cues.stamp;
+        let attempts = cycle + 1;
+        if attempts >= self.p.recovery.n_max {
+            self.phase = Phase::Failed;
+            events.push(Event::RecoveryFailed {
+                t_s: secs(now),
+                reason: FailReason::BudgetExhausted,
+            });
+            return Plan {
+                command: WheelCommand::STOP,
+                behaviour: Behaviour::Failed,
+            };
+        }
+        match crumbs.nearest_beyond(&cues.pose, self.p.recovery.crumb_min_distance_m) {
+            Some((_, target)) => {
+                events.push(Event::Stage2Started {
+                    t_s: secs(now),
+                    cycle,
+                    target,
+                    distance_m: target.distance_to(&cues.pose),
+                });
+                self.phase = Phase::Stage2 {
+                    cycle,
+                    started: now,
+                    target,
+                    count: 0,
+                };
+                self.stage2(cues, crumbs, events)
+            }
+            None => {
+                events.push(Event::Stage2NoTarget {
+                    t_s: secs(now),
+                    cycle,
+                });
+                self.start_stage1(attempts, now, events)
+            }
+        }
+    }
+
+    fn stage2(&mut self, cues: &Cues, _crumbs: &mut LineMap, events: &mut Vec<Event>) -> Plan {
+        let Phase::Stage2 {
+            cycle,
+            started,
+            target,
+            count,
+        } = self.phase
+        else {
+            return unreachable_stop();
+        };
+        let r = &self.p.recovery;
+        let now = cues.stamp;
+        let count = if r.confirm_during_navigation {
+            self.count_confirmation(count, cues)
+        } else {
+            0
+        };
+        if count >= r.n_confirm {
+            return self.reacquired(cycle, 2, now, events);
+        }
+        if now.secs_since(started) >= r.step_timeout_s - 1e-9 {
+            events.push(Event::Stage2Timeout {
+                t_s: secs(now),
+                cycle,
+            });
+            return self.after_arrival(cycle, target, now, events);
+        }
+        let (cmd, d) = drive_to(r, &cues.pose, &target);
+        if d <= r.arrive_m {
+            events.push(Event::Stage2Arrived {
+                t_s: secs(now),
+                cycle,
+            });
+            return self.after_arrival(cycle, target, now, events);
+        }
+        self.phase = Phase::Stage2 {
+            cycle,
+            started,
+            target,
+            count,
+        };
+        // Hold still while frames confirm, as in Stage 1.
+        if count > 0 {
+            return Plan {
+                command: WheelCommand::STOP,
+                behaviour: Behaviour::Confirming,
+            };
+        }
+        Plan {
+            command: cmd,
+            behaviour: Behaviour::Navigate,
+        }
+    }
+
+    fn after_arrival(
+        &mut self,
+        cycle: u32,
+        target: Pose2,
+        now: Stamp,
+        events: &mut Vec<Event>,
+    ) -> Plan {
+        if self.p.recovery.align_to_crumb_heading {
+            self.phase = Phase::AlignCrumb {
+                cycle,
+                started: now,
+                heading: target.theta,
+            };
+            return Plan {
+                command: WheelCommand::STOP,
+                behaviour: Behaviour::AlignCrumb,
+            };
+        }
+        self.start_stage1(cycle + 1, now, events)
+    }
+
+    fn align(&mut self, cues: &Cues, events: &mut Vec<Event>) -> Plan {
+        let Phase::AlignCrumb {
+            cycle,
+            started,
+            heading,
+        } = self.phase
+        else {
+            return unreachable_stop();
+        };
+        let now = cues.stamp;
+        let (cmd, err) = turn_to(&self.p.recovery, &cues.pose, heading);
+        // Done when facing the crumb's heading, or after one spin budget of turning.
+        if err.abs() < 10f64.to_radians() || now.secs_since(started) >= self.p.recovery.spin_max_s {
+            return self.start_stage1(cycle + 1, now, events);
+        }
+        Plan {
+            command: cmd,
+            behaviour: Behaviour::AlignCrumb,
+        }
+    }
+
+    fn stabilize(&mut self, cues: &Cues, events: &mut Vec<Event>) -> Plan {
+        let Phase::Stabilize { until, cycle } = self.phase else {
+            return unreachable_stop();
+        };
+        let now = cues.stamp;
+        if now < until {
+            return Plan {
+                command: WheelCommand::STOP,
+                behaviour: Behaviour::Stabilize,
+            };
+        }
+        if cues.line.visible() {
+            events.push(Event::Recovered { t_s: secs(now) });
+            self.phase = Phase::Following;
+            self.recovery_start = None;
+            self.lost_since = None;
+            self.post_relax_until = Some(now.add_secs(self.p.recovery.post_relax_s));
+            self.e_prev = cues.line.error.unwrap_or(0.0);
+            // This tick already follows.
+            return self.pd(cues).unwrap_or(Plan {
+                command: WheelCommand::STOP,
+                behaviour: Behaviour::Follow,
+            });
+        }
+        events.push(Event::StabilizeLost { t_s: secs(now) });
+        // The cycle's attempt failed; continue the budget from here.
+        let attempts = cycle + 1;
+        if attempts >= self.p.recovery.n_max {
+            self.phase = Phase::Failed;
+            events.push(Event::RecoveryFailed {
+                t_s: secs(now),
+                reason: FailReason::BudgetExhausted,
+            });
+            return Plan {
+                command: WheelCommand::STOP,
+                behaviour: Behaviour::Failed,
+            };
+        }
+        self.start_stage1(attempts, now, events)
+    }
+}
+
+fn unreachable_stop() -> Plan {
+    Plan {
+        command: WheelCommand::STOP,
+        behaviour: Behaviour::SafeStop,
+    }
+}

@@ -1,0 +1,15 @@
+//! The one error enum of hansel-control.
+
+/// Errors of building a controller. A running tick never fails: a bad frame becomes a
+/// safe stop of the motors and an event.
+#[derive(Debug, thiserror::Error)]
+pub enum ControlError {
+    #[error("invalid parameter: {0}")]
+    Param(String),
+    #[error(transparent)]
+    Perception(#[from] hansel_perception::PerceptionError),
+    #[error(transparent)]
+    Odometry(#[from] hansel_odometry::OdometryError),
+    #[error(transparent)]
+    Core(#[from] hansel_core::CoreError),
+}

@@ -1,0 +1,54 @@
+//! P2 line following: PD steering on the normalised centroid error.
+//!
+//! ```text
+//! e_k = (c_x - w/2) / (w/2)                      Eq. (pid)
+//! u_k = K_p e_k + K_d (e_k - e_{k-1}) / dt       Eq. (pid)
+//! v_k = v_base max(v_min, 1 - beta |e_k|)        Eq. (speed_scaling)
+//! omega_L = v_k + u_k,  omega_R = v_k - u_k      Eq. (wheel_cmd)
+//! ```
+//!
+//! e > 0 means the line is right of the image centre, so u > 0 turns right (the left
+//! wheel faster). With only the far-field mask, v is scaled by 0.65 and e comes from the
+//! far centroid.
+
+use hansel_core::WheelCommand;
+
+use crate::params::LineFollowingParams;
+
+/// One PD step: the wheel command for error `e` after `e_prev`.
+pub fn pd_command(p: &LineFollowingParams, e: f64, e_prev: f64, far_only: bool) -> WheelCommand {
+    let u = p.kp * e + p.kd * (e - e_prev) / p.dt_s;
+    let mut v = p.v_base * p.v_min.max(1.0 - p.beta * e.abs());
+    if far_only {
+        v *= p.far_speed_scale;
+    }
+    WheelCommand::new(v + u, v - u).clipped(p.wheel_max)
+}
+
+/// A command from a forward part and a turn-left part (both wheel fractions).
+pub fn twist(forward: f64, turn_left: f64, limit: f64) -> WheelCommand {
+    WheelCommand::new(forward - turn_left, forward + turn_left).clipped(limit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pd_matches_the_equations() {
+        let p = LineFollowingParams::default();
+        // e = 0.2 after 0.1: u = 0.9 * 0.2 + 0.1 * 0.1 / 0.05 = 0.38; v = 0.5 * 0.88 = 0.44.
+        let c = pd_command(&p, 0.2, 0.1, false);
+        assert!(
+            (c.left - 0.82).abs() < 1e-12 && (c.right - 0.06).abs() < 1e-12,
+            "{c:?}"
+        );
+        // Far-field only: v scaled by 0.65.
+        let c = pd_command(&p, 0.0, 0.0, true);
+        assert!((c.left - 0.325).abs() < 1e-12 && (c.right - 0.325).abs() < 1e-12);
+        // Large errors: v floors at v_base * v_min and wheels clip at the limit.
+        let c = pd_command(&p, 1.0, -1.0, false);
+        assert_eq!(c.left, 1.0);
+        assert!(c.right >= -1.0);
+    }
+}

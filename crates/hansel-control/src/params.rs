@@ -1,0 +1,474 @@
+//! `ControlParams`: every constant of the controller, one struct loaded from TOML, with
+//! the built-in profiles `paper`, `tuned` and `naive` (`profiles/*.toml`, embedded).
+//!
+//! Every field of the paper's Table "params" is here under the paper's name. Where the
+//! paper is silent the `paper` profile makes a documented choice (each such field's doc
+//! says "unstated"), and `tuned` changes only what a campaign justified (its file says
+//! why for each value). Perception and odometry parameters are nested tables.
+
+use hansel_odometry::VoParams;
+use hansel_perception::PerceptionParams;
+use serde::{Deserialize, Serialize};
+
+use crate::ControlError;
+
+/// P2 line following: Eq. (pid), Eq. (speed_scaling), Eq. (wheel_cmd).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LineFollowingParams {
+    /// K_p of Eq. (pid) (paper 0.9).
+    pub kp: f64,
+    /// K_d of Eq. (pid) (paper 0.1).
+    pub kd: f64,
+    /// Delta t of Eq. (pid) in seconds (paper 0.05, the control period).
+    pub dt_s: f64,
+    /// v_base of Eq. (speed_scaling), as a wheel-command fraction (unstated; the
+    /// reference's 0.5, i.e. 0.25 m/s).
+    pub v_base: f64,
+    /// v_min of Eq. (speed_scaling) (unstated; reference 0.3).
+    pub v_min: f64,
+    /// beta of Eq. (speed_scaling) (unstated; reference 0.6).
+    pub beta: f64,
+    /// Wheel commands are clipped to +-this (the hardware limit, 1.0).
+    pub wheel_max: f64,
+    /// Speed scale when only the far-field mask holds the line (paper 0.65).
+    pub far_speed_scale: f64,
+}
+
+impl Default for LineFollowingParams {
+    fn default() -> Self {
+        LineFollowingParams {
+            kp: 0.9,
+            kd: 0.1,
+            dt_s: 0.05,
+            v_base: 0.5,
+            v_min: 0.3,
+            beta: 0.6,
+            wheel_max: 1.0,
+            far_speed_scale: 0.65,
+        }
+    }
+}
+
+/// P1 obstacle avoidance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AvoidanceParams {
+    /// d_warn: within this, slow and steer toward the larger depth gap (paper 1.40 m).
+    pub d_warn_m: f64,
+    /// d_near: within this, a bounded pivot in place (paper 0.75 m).
+    pub d_near_m: f64,
+    /// Line tracking resumes when the clearance exceeds this (paper 1.65 m).
+    pub resume_clearance_m: f64,
+    /// Least and greatest pivot hold (paper 1.0 s and the 3.0 s hard timeout).
+    pub pivot_min_s: f64,
+    pub pivot_max_s: f64,
+    /// Speed scale of the warn zone (unstated: 0.5).
+    pub warn_speed_scale: f64,
+    /// Steering bias toward the larger gap in the warn zone, wheel fraction (unstated: 0.15).
+    pub warn_turn: f64,
+    /// Pivot rate, wheel fraction (unstated: 0.35).
+    pub pivot_turn: f64,
+    /// An obstacle is a threat only if it comes within this of the robot's straight
+    /// path (either side of the 0.14 m wide footprint), metres (unstated: 0.05). The
+    /// paper triggers on anything in its half-width corridor; an object beside the
+    /// path is not in the way.
+    pub threat_clearance_m: f64,
+    /// After a pivot's hard timeout, no new pivot for this long (unstated: 1.0 s), so
+    /// that the warn behaviour can make progress instead of pivoting forever.
+    pub pivot_cooldown_s: f64,
+    /// Avoidance ends once the clearance has stayed above `resume_clearance_m` this
+    /// long (unstated: 0.3 s): a detection that flickers for a frame must not toggle it.
+    pub release_s: f64,
+}
+
+impl Default for AvoidanceParams {
+    fn default() -> Self {
+        AvoidanceParams {
+            d_warn_m: 1.40,
+            d_near_m: 0.75,
+            resume_clearance_m: 1.65,
+            pivot_min_s: 1.0,
+            pivot_max_s: 3.0,
+            warn_speed_scale: 0.5,
+            warn_turn: 0.15,
+            pivot_turn: 0.35,
+            threat_clearance_m: 0.05,
+            pivot_cooldown_s: 1.0,
+            release_s: 0.3,
+        }
+    }
+}
+
+/// Which recovery P3 runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecoveryStrategy {
+    /// The paper's Algorithm "recovery": spin and search, then breadcrumbs, N_max cycles.
+    TwoStage,
+    /// The usual ROS line-follower: spin toward where the line was last seen until it
+    /// shows again; no breadcrumbs, no budget.
+    Naive,
+}
+
+/// Which way Stage 1 turns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpinDirection {
+    /// Toward the side of the image the line was last seen on.
+    LastSeen,
+    /// Always counter-clockwise.
+    Left,
+}
+
+/// P3 two-stage recovery (Algorithm "recovery").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecoveryParams {
+    pub strategy: RecoveryStrategy,
+    /// Grace window: the line cues must stay absent this long (paper 0.6 s).
+    pub grace_s: f64,
+    /// T_spin: longest spin-and-search (paper 2.0 s). Ticks spent holding for a
+    /// candidate do not count.
+    pub spin_max_s: f64,
+    /// Spin rate as a wheel fraction (paper's "angular fraction" 0.65).
+    pub spin_fraction: f64,
+    /// N_confirm consecutive confirming frames (paper 5).
+    pub n_confirm: u32,
+    /// Stabilisation hold after a confirmation (paper 0.6 s).
+    pub stabilize_s: f64,
+    /// Relaxed thresholds after the hold (paper 0.8 s).
+    pub post_relax_s: f64,
+    /// N_max spin-navigate cycles (paper 3).
+    pub n_max: u32,
+    /// T_step: longest drive to one breadcrumb (paper 8.0 s).
+    pub step_timeout_s: f64,
+    /// Stage 2 goes to the nearest crumb farther than this (paper 0.10 m).
+    pub crumb_min_distance_m: f64,
+    /// K_{p,theta} and K_{p,d} of Eq. (nav) (unstated: 0.8 per rad and 1.5 per m).
+    pub kp_theta: f64,
+    pub kp_d: f64,
+    /// Largest turn and forward commands of Stage 2, wheel fractions (unstated).
+    pub nav_turn_max: f64,
+    pub nav_speed_max: f64,
+    /// Stage 2 turns in place while the target bearing is off by more than this (deg).
+    pub nav_align_deg: f64,
+    /// Arrived within this distance of the crumb (unstated: 0.05 m).
+    pub arrive_m: f64,
+    pub spin_direction: SpinDirection,
+    /// Spin rules that let the confirmation happen (see `recovery.rs`): slow to
+    /// `candidate_spin_fraction` while any relaxed near blob of at least
+    /// `candidate_area_px` is in view, and stop while frames confirm.
+    pub hold_on_candidate: bool,
+    pub candidate_area_px: u32,
+    pub candidate_spin_fraction: f64,
+    /// Count confirmations while driving to a breadcrumb (the paper only spins).
+    pub confirm_during_navigation: bool,
+    /// On arrival, turn to the crumb's heading (the line's direction there) first.
+    pub align_to_crumb_heading: bool,
+    /// Push the VO pose onto the breadcrumb map when loss is declared (Algorithm
+    /// "recovery", line 3).
+    pub push_pose_on_loss: bool,
+    /// Refuse confirmations while the VO heading is more than `reversal_limit_deg` from
+    /// the heading the line was last followed at: the robot would follow the line
+    /// backwards. 150 deg keeps the outgoing branch of the courses' sharpest corners
+    /// (about 127 deg of turn) and refuses the way back (180 deg).
+    pub reject_reversed: bool,
+    pub reversal_limit_deg: f64,
+}
+
+impl Default for RecoveryParams {
+    fn default() -> Self {
+        RecoveryParams {
+            strategy: RecoveryStrategy::TwoStage,
+            grace_s: 0.6,
+            spin_max_s: 2.0,
+            spin_fraction: 0.65,
+            n_confirm: 5,
+            stabilize_s: 0.6,
+            post_relax_s: 0.8,
+            n_max: 3,
+            step_timeout_s: 8.0,
+            crumb_min_distance_m: 0.10,
+            kp_theta: 0.8,
+            kp_d: 1.5,
+            nav_turn_max: 0.35,
+            nav_speed_max: 0.4,
+            nav_align_deg: 15.0,
+            arrive_m: 0.05,
+            spin_direction: SpinDirection::LastSeen,
+            hold_on_candidate: true,
+            candidate_area_px: 150,
+            candidate_spin_fraction: 0.12,
+            confirm_during_navigation: false,
+            align_to_crumb_heading: false,
+            push_pose_on_loss: true,
+            reject_reversed: false,
+            reversal_limit_deg: 150.0,
+        }
+    }
+}
+
+/// Breadcrumb map (`line_map`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BreadcrumbParams {
+    /// A crumb each time the robot has moved this far with the near mask active (0.10 m).
+    pub spacing_m: f64,
+    /// FIFO capacity (unstated: 2000 crumbs, 200 m of line).
+    pub capacity: usize,
+}
+
+impl Default for BreadcrumbParams {
+    fn default() -> Self {
+        BreadcrumbParams {
+            spacing_m: 0.10,
+            capacity: 2000,
+        }
+    }
+}
+
+/// Monitor-phase safety.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SafetyParams {
+    /// A gap between frame stamps longer than this stops the motors (0.15 s).
+    pub max_stamp_gap_s: f64,
+}
+
+impl Default for SafetyParams {
+    fn default() -> Self {
+        SafetyParams {
+            max_stamp_gap_s: 0.15,
+        }
+    }
+}
+
+/// Every constant of the controller.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlParams {
+    /// The profile's name, for logs.
+    pub profile: String,
+    pub line_following: LineFollowingParams,
+    pub avoidance: AvoidanceParams,
+    pub recovery: RecoveryParams,
+    pub breadcrumbs: BreadcrumbParams,
+    pub safety: SafetyParams,
+    pub perception: PerceptionParams,
+    pub odometry: VoParams,
+}
+
+impl Default for ControlParams {
+    fn default() -> Self {
+        ControlParams {
+            profile: "custom".into(),
+            line_following: LineFollowingParams::default(),
+            avoidance: AvoidanceParams::default(),
+            recovery: RecoveryParams::default(),
+            breadcrumbs: BreadcrumbParams::default(),
+            safety: SafetyParams::default(),
+            perception: PerceptionParams::default(),
+            odometry: VoParams::default(),
+        }
+    }
+}
+
+/// The built-in profiles, embedded from `profiles/`.
+pub const PROFILES: [(&str, &str); 3] = [
+    ("paper", include_str!("../profiles/paper.toml")),
+    ("tuned", include_str!("../profiles/tuned.toml")),
+    ("naive", include_str!("../profiles/naive.toml")),
+];
+
+fn check(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), ControlError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(ControlError::Param(format!(
+            "{name} = {v}: must be in [{lo}, {hi}]"
+        )))
+    }
+}
+
+impl ControlParams {
+    /// A built-in profile by name, or a profile file by path.
+    pub fn load(name_or_path: &str) -> Result<ControlParams, ControlError> {
+        let (file, text) = match PROFILES.iter().find(|(n, _)| *n == name_or_path) {
+            Some((n, t)) => (format!("profiles/{n}.toml (built in)"), (*t).to_owned()),
+            None => {
+                let p = std::path::Path::new(name_or_path);
+                if !p.is_file() {
+                    return Err(ControlError::Param(format!(
+                        "no built-in profile {name_or_path:?} and no such file (built in: paper, tuned, naive)"
+                    )));
+                }
+                let t = std::fs::read_to_string(p)
+                    .map_err(|e| ControlError::Param(format!("{name_or_path}: {e}")))?;
+                (name_or_path.to_owned(), t)
+            }
+        };
+        ControlParams::from_toml(&file, &text)
+    }
+
+    pub fn from_toml(file: &str, text: &str) -> Result<ControlParams, ControlError> {
+        let p: ControlParams =
+            toml::from_str(text).map_err(|e| ControlError::Param(format!("{file}: {e}")))?;
+        p.validate()
+            .map_err(|e| ControlError::Param(format!("{file}: {e}")))?;
+        Ok(p)
+    }
+
+    /// The whole table as TOML (what `hansel params --profile NAME` prints).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print: {e}\n"))
+    }
+
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let l = &self.line_following;
+        check("line_following.kp", l.kp, 0.0, 10.0)?;
+        check("line_following.kd", l.kd, 0.0, 10.0)?;
+        check("line_following.dt_s", l.dt_s, 1e-3, 1.0)?;
+        check("line_following.v_base", l.v_base, 0.0, 1.0)?;
+        check("line_following.v_min", l.v_min, 0.0, 1.0)?;
+        check("line_following.beta", l.beta, 0.0, 10.0)?;
+        check("line_following.wheel_max", l.wheel_max, 0.0, 1.0)?;
+        check(
+            "line_following.far_speed_scale",
+            l.far_speed_scale,
+            0.0,
+            1.0,
+        )?;
+        let a = &self.avoidance;
+        check("avoidance.d_near_m", a.d_near_m, 0.0, 10.0)?;
+        check("avoidance.d_warn_m", a.d_warn_m, a.d_near_m, 10.0)?;
+        check(
+            "avoidance.resume_clearance_m",
+            a.resume_clearance_m,
+            a.d_warn_m,
+            20.0,
+        )?;
+        check("avoidance.pivot_min_s", a.pivot_min_s, 0.0, 10.0)?;
+        check("avoidance.pivot_max_s", a.pivot_max_s, a.pivot_min_s, 30.0)?;
+        check("avoidance.warn_speed_scale", a.warn_speed_scale, 0.0, 1.0)?;
+        check("avoidance.warn_turn", a.warn_turn, 0.0, 1.0)?;
+        check("avoidance.pivot_turn", a.pivot_turn, 0.0, 1.0)?;
+        check(
+            "avoidance.threat_clearance_m",
+            a.threat_clearance_m,
+            0.0,
+            2.0,
+        )?;
+        check("avoidance.pivot_cooldown_s", a.pivot_cooldown_s, 0.0, 30.0)?;
+        check("avoidance.release_s", a.release_s, 0.0, 30.0)?;
+        let r = &self.recovery;
+        check("recovery.grace_s", r.grace_s, 0.0, 10.0)?;
+        check("recovery.spin_max_s", r.spin_max_s, 0.05, 60.0)?;
+        check("recovery.spin_fraction", r.spin_fraction, 0.0, 1.0)?;
+        check("recovery.n_confirm", r.n_confirm as f64, 1.0, 100.0)?;
+        check("recovery.stabilize_s", r.stabilize_s, 0.0, 10.0)?;
+        check("recovery.post_relax_s", r.post_relax_s, 0.0, 10.0)?;
+        check("recovery.n_max", r.n_max as f64, 1.0, 100.0)?;
+        check("recovery.step_timeout_s", r.step_timeout_s, 0.05, 120.0)?;
+        check(
+            "recovery.crumb_min_distance_m",
+            r.crumb_min_distance_m,
+            0.0,
+            10.0,
+        )?;
+        check("recovery.kp_theta", r.kp_theta, 0.0, 10.0)?;
+        check("recovery.kp_d", r.kp_d, 0.0, 10.0)?;
+        check("recovery.nav_turn_max", r.nav_turn_max, 0.0, 1.0)?;
+        check("recovery.nav_speed_max", r.nav_speed_max, 0.0, 1.0)?;
+        check("recovery.nav_align_deg", r.nav_align_deg, 0.0, 180.0)?;
+        check("recovery.arrive_m", r.arrive_m, 0.001, 1.0)?;
+        check(
+            "recovery.candidate_spin_fraction",
+            r.candidate_spin_fraction,
+            0.0,
+            1.0,
+        )?;
+        check(
+            "breadcrumbs.spacing_m",
+            self.breadcrumbs.spacing_m,
+            0.001,
+            10.0,
+        )?;
+        check(
+            "breadcrumbs.capacity",
+            self.breadcrumbs.capacity as f64,
+            1.0,
+            1e7,
+        )?;
+        check(
+            "safety.max_stamp_gap_s",
+            self.safety.max_stamp_gap_s,
+            0.01,
+            10.0,
+        )?;
+        self.perception
+            .validate()
+            .map_err(|e| ControlError::Param(format!("perception: {e}")))?;
+        self.odometry
+            .validate()
+            .map_err(|e| ControlError::Param(format!("odometry: {e}")))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn built_in_profiles_load_and_paper_holds_the_paper_values() {
+        for (name, _) in PROFILES {
+            let p = ControlParams::load(name).unwrap();
+            assert_eq!(p.profile, name);
+            // Printing and reading back gives the same table.
+            let back = ControlParams::from_toml("printed", &p.to_toml()).unwrap();
+            assert_eq!(back, p, "{name}");
+        }
+        let p = ControlParams::load("paper").unwrap();
+        let (l, a, r) = (&p.line_following, &p.avoidance, &p.recovery);
+        assert_eq!(
+            (l.kp, l.kd, l.dt_s, l.far_speed_scale),
+            (0.9, 0.1, 0.05, 0.65)
+        );
+        assert_eq!(
+            (a.d_warn_m, a.d_near_m, a.resume_clearance_m, a.pivot_max_s),
+            (1.40, 0.75, 1.65, 3.0)
+        );
+        assert_eq!(
+            (r.grace_s, r.spin_max_s, r.spin_fraction, r.n_confirm),
+            (0.6, 2.0, 0.65, 5)
+        );
+        assert_eq!(
+            (r.stabilize_s, r.post_relax_s, r.n_max, r.step_timeout_s),
+            (0.6, 0.8, 3, 8.0)
+        );
+        assert_eq!(r.crumb_min_distance_m, 0.10);
+        assert_eq!(p.breadcrumbs.spacing_m, 0.10);
+        assert_eq!(
+            ControlParams::load("naive").unwrap().recovery.strategy,
+            RecoveryStrategy::Naive
+        );
+    }
+
+    #[test]
+    fn out_of_range_and_unknown_values_are_refused() {
+        let e = ControlParams::from_toml("x.toml", "[recovery]\ngrace_s = -1.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("recovery.grace_s"), "{e}");
+        let e = ControlParams::from_toml("x.toml", "[recovery]\ngrace = 1.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("grace"), "{e}");
+        let e = ControlParams::from_toml("x.toml", "[line_following]\nkp = nan\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("kp"), "{e}");
+        assert!(ControlParams::load("fast").is_err());
+    }
+}

@@ -1,0 +1,124 @@
+//! One closed-loop episode: the simulator renders a frame, the controller ticks on it,
+//! the simulator steps 50 ms under the command; ground truth rides along. This is what
+//! `hansel run` does for a fixed time and what a campaign does until the episode is
+//! scored.
+
+use std::sync::Arc;
+
+use hansel_control::{Behaviour, ControlParams, Controller, Event, TickOutput};
+use hansel_core::{Intrinsics, Pose2, RgbdFrame, WheelCommand};
+use hansel_odometry::CameraMount;
+use hansel_sim::{EpisodeConfig, FaultKind, GroundTruth, Scene, Simulation, WorldEvent};
+use serde::{Deserialize, Serialize};
+
+use crate::EvalError;
+
+/// What defines an episode: enough to replay it exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSpec {
+    pub course: String,
+    pub world: String,
+    pub profile: String,
+    pub fault: FaultKind,
+    pub seed: u64,
+}
+
+/// One tick as the logs keep it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TickRecord {
+    pub t_s: f64,
+    pub behaviour: Behaviour,
+    pub command: WheelCommand,
+    /// The controller's pose, brought into world coordinates (its odometry starts at
+    /// the episode's start pose).
+    pub vo_world: Pose2,
+    pub truth: GroundTruth,
+}
+
+/// A controller event or a world event, in one log.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum LoggedEvent {
+    Controller(Event),
+    World(WorldEvent),
+}
+
+/// A running closed-loop episode.
+pub struct Episode {
+    pub spec: EpisodeSpec,
+    pub sim: Simulation,
+    pub controller: Controller,
+    start: Pose2,
+    frame: RgbdFrame,
+    last: Option<TickOutput>,
+}
+
+impl Episode {
+    pub fn new(
+        scene: Arc<Scene>,
+        spec: EpisodeSpec,
+        params: ControlParams,
+    ) -> Result<Episode, EvalError> {
+        let cfg = EpisodeConfig::new(spec.seed, spec.fault);
+        let m = cfg.mount;
+        let mount = CameraMount {
+            height_m: m.height_m,
+            forward_m: m.forward_m,
+            pitch_down_deg: m.pitch_down_deg,
+            roll_deg: 0.0,
+        };
+        let sim = Simulation::new(scene, cfg)?;
+        let controller = Controller::new(Intrinsics::paper(), mount, params)?;
+        let start = sim.robot().pose;
+        Ok(Episode {
+            spec,
+            sim,
+            controller,
+            start,
+            frame: RgbdFrame::default(),
+            last: None,
+        })
+    }
+
+    /// The frame of the last tick.
+    pub fn frame(&self) -> &RgbdFrame {
+        &self.frame
+    }
+
+    /// The output of the last tick.
+    pub fn last_output(&self) -> Option<&TickOutput> {
+        self.last.as_ref()
+    }
+
+    /// The controller's odometry pose in world coordinates.
+    pub fn vo_world(&self, vo: &Pose2) -> Pose2 {
+        self.start.compose(vo)
+    }
+
+    /// One tick: render, decide, step. Events of both sides go to `events`.
+    pub fn tick(&mut self, events: &mut Vec<LoggedEvent>) -> TickRecord {
+        self.sim.render(&mut self.frame);
+        let out = self.controller.tick(&self.frame);
+        events.extend(out.events.iter().cloned().map(LoggedEvent::Controller));
+        let world = self.sim.step(out.command);
+        events.extend(world.into_iter().map(LoggedEvent::World));
+        let rec = TickRecord {
+            t_s: self.frame.stamp.as_secs(),
+            behaviour: out.behaviour,
+            command: out.command,
+            vo_world: self.vo_world(&out.diagnostics.vo_pose),
+            truth: self.sim.truth().clone(),
+        };
+        self.last = Some(out);
+        rec
+    }
+
+    /// The breadcrumbs in world coordinates.
+    pub fn crumbs_world(&self) -> Vec<Pose2> {
+        self.controller
+            .line_map()
+            .iter()
+            .map(|c| self.vo_world(c))
+            .collect()
+    }
+}
