@@ -1,9 +1,15 @@
 //! `perception`: the whole perception stage (line tracker + obstacles) at 640 x 480 on
-//! the tick-sequence frames, and its stages separately (the reference's split:
-//! hsv+masks, floor model, components, obstacles). Skips with a notice where shared/ is
-//! absent. Run: `cargo bench -p hansel-perception --bench perception`.
+//! the tick-sequence frames, and each stage alone with the reference's split:
+//! `hsv_masks`, `floor_model` (row statistics, Eq. row_ema, the plane fit every 3rd
+//! frame, the floor gate), `components` (median blur, blobs, far field) and
+//! `obstacles` (geometric channel and ranking). A stage's function times that stage
+//! only: the stages before it run on the same frame outside the timed region, and the
+//! frames cycle through the sequence, so the plane fit's cadence is the real one.
+//! Skips with a notice where shared/ is absent.
+//! Run: `cargo bench -p hansel-perception --bench perception`.
 
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hansel_core::tum::TumSequence;
@@ -18,6 +24,46 @@ fn frames() -> Option<(TumSequence, Vec<RgbdFrame>)> {
         .collect::<Result<Vec<_>, _>>()
         .ok()?;
     Some((seq, frames))
+}
+
+/// The stages in the reference's order; `Stage::run` runs one on a frame.
+#[derive(Clone, Copy, PartialEq, PartialOrd)]
+enum Stage {
+    HsvMasks,
+    FloorModel,
+    Components,
+    Obstacles,
+}
+
+impl Stage {
+    const ALL: [Stage; 4] = [
+        Stage::HsvMasks,
+        Stage::FloorModel,
+        Stage::Components,
+        Stage::Obstacles,
+    ];
+
+    fn name(self) -> &'static str {
+        match self {
+            Stage::HsvMasks => "hsv_masks",
+            Stage::FloorModel => "floor_model",
+            Stage::Components => "components",
+            Stage::Obstacles => "obstacles",
+        }
+    }
+
+    fn run(self, per: &mut Perception, f: &RgbdFrame, rep: &mut ObstacleReport) {
+        let ok = match self {
+            Stage::HsvMasks => per.tracker.hsv_masks(f, TrackerMode::Normal),
+            Stage::FloorModel => per.tracker.floor_stage(f),
+            Stage::Components => per.tracker.components(f).map(|_| ()),
+            Stage::Obstacles => {
+                rep.clear();
+                per.obstacle_stage(f, None, rep)
+            }
+        };
+        ok.expect("tick-sequence frames are valid");
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -40,38 +86,30 @@ fn bench(c: &mut Criterion) {
                 .map(|l| l.source)
         })
     });
-    // Later stages need the earlier ones on the same frame, so the stages are timed as
-    // cumulative prefixes; a stage's cost is the difference of consecutive prefixes.
-    let mut per = new();
-    let mut i = 0usize;
-    g.bench_function("hsv_masks", |b| {
-        b.iter(|| {
-            let f = &frames[i % frames.len()];
-            i += 1;
-            per.tracker.hsv_masks(f, TrackerMode::Normal)
-        })
-    });
-    let mut per = new();
-    let mut i = 0usize;
-    g.bench_function("hsv_masks+floor_model", |b| {
-        b.iter(|| {
-            let f = &frames[i % frames.len()];
-            i += 1;
-            per.tracker.hsv_masks(f, TrackerMode::Normal)?;
-            per.tracker.floor_stage(f)
-        })
-    });
-    let mut per = new();
-    let mut i = 0usize;
-    g.bench_function("hsv_masks+floor_model+components", |b| {
-        b.iter(|| {
-            let f = &frames[i % frames.len()];
-            i += 1;
-            per.tracker
-                .process(f, TrackerMode::Normal)
-                .map(|l| l.source)
-        })
-    });
+    for stage in Stage::ALL {
+        let mut per = new();
+        let mut rep = ObstacleReport::new();
+        let mut i = 0usize;
+        g.bench_function(stage.name(), |b| {
+            b.iter_custom(|iters| {
+                let mut t = Duration::ZERO;
+                for _ in 0..iters {
+                    let f = &frames[i % frames.len()];
+                    i += 1;
+                    for s in Stage::ALL {
+                        if s == stage {
+                            let t0 = Instant::now();
+                            s.run(&mut per, f, &mut rep);
+                            t += t0.elapsed();
+                        } else {
+                            s.run(&mut per, f, &mut rep);
+                        }
+                    }
+                }
+                t
+            })
+        });
+    }
     g.finish();
 }
 

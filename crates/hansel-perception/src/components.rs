@@ -67,6 +67,33 @@ pub struct ConnectedComponents {
     height: usize,
 }
 
+/// The length of the leading run of zero bytes of `row`.
+#[inline(always)]
+pub(crate) fn zero_prefix(row: &[u8]) -> usize {
+    let mut x = 0;
+    for c in row.chunks_exact(8) {
+        if u64::from_ne_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) != 0 {
+            break;
+        }
+        x += 8;
+    }
+    x + row[x..].iter().take_while(|&&m| m == 0).count()
+}
+
+/// The length of the leading run of non-zero bytes of `row` (whole words of 255 are
+/// skipped at once; any other non-zero byte is found byte by byte).
+#[inline(always)]
+fn set_prefix(row: &[u8]) -> usize {
+    let mut x = 0;
+    for c in row.chunks_exact(8) {
+        if u64::from_ne_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) != u64::MAX {
+            break;
+        }
+        x += 8;
+    }
+    x + row[x..].iter().take_while(|&&m| m != 0).count()
+}
+
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
     while parent[i as usize] != i {
         let p = parent[i as usize];
@@ -122,14 +149,13 @@ impl ConnectedComponents {
             let start = self.runs.len();
             let mut x = 0;
             while x < width {
-                if row[x] == 0 {
-                    x += 1;
-                    continue;
+                // Skip background eight bytes at a time, then byte by byte.
+                x += zero_prefix(&row[x..]);
+                if x == width {
+                    break;
                 }
                 let x0 = x;
-                while x < width && row[x] != 0 {
-                    x += 1;
-                }
+                x += set_prefix(&row[x..]);
                 let id = self.runs.len() as u32;
                 self.runs.push(Run {
                     y: y as u32,

@@ -28,6 +28,7 @@
 use hansel_core::{is_valid_depth, Intrinsics};
 use nalgebra::{Matrix3, SymmetricEigen};
 
+use crate::components::zero_prefix;
 use crate::error::{PerceptionError, Result};
 use crate::params::{FloorGate, PerceptionParams};
 use crate::row_stats::RowStats;
@@ -361,6 +362,51 @@ impl FloorModel {
         };
         let expected = scale * (zb - za);
         (self.vertical_gradient(depth_m, u, v) - expected).abs() <= 0.5 * expected.abs()
+    }
+
+    /// [`FloorModel::is_floor`] on row `v` where `color` (that row's colour mask) is
+    /// set: `out[u]` is 255 where both hold, else 0. Skips unset stretches a word at a
+    /// time; identical to calling `is_floor` per set pixel.
+    pub(crate) fn gate_row(
+        &self,
+        depth_m: &[f32],
+        v: usize,
+        gate: FloorGate,
+        color: &[u8],
+        out: &mut [u8],
+    ) {
+        if self.row_blind[v] {
+            for (o, &c) in out.iter_mut().zip(color) {
+                *o = if c != 0 { 255 } else { 0 };
+            }
+            return;
+        }
+        out.fill(0);
+        let Some(plane) = self.plane else {
+            return;
+        };
+        let (w, off, rc) = (self.width, plane.offset_m as f32, self.row_coef[v]);
+        let row = &depth_m[v * w..(v + 1) * w];
+        let color = &color[..w.min(color.len())];
+        let mut u = 0;
+        while u < color.len() {
+            u += zero_prefix(&color[u..]);
+            // The stretch of set pixels from u.
+            while u < color.len() && color[u] != 0 {
+                let z = row[u];
+                if is_valid_depth(z) {
+                    let resid = z * (self.col_coef[u] + rc) + off;
+                    if resid.abs() < gate.residual_m
+                        && (gate.gradient_max_m_per_row == f32::INFINITY
+                            || self.vertical_gradient(depth_m, u, v).abs()
+                                < gate.gradient_max_m_per_row)
+                    {
+                        out[u] = 255;
+                    }
+                }
+                u += 1;
+            }
+        }
     }
 
     /// The floor gate at pixel (u, v) (both in range; `depth_m` of the model's size).

@@ -145,16 +145,22 @@ impl HueLut {
 #[derive(Clone, Copy)]
 pub struct ColorMask {
     lut: HueLut,
-    s_min: i32,
-    v_min: i32,
+    /// `dmin[v]`: the least `max - min` with `S >= s_min` at this V (S grows with it),
+    /// 256 (never) where `V < v_min`: both floors in one look-up.
+    dmin: [u16; 256],
 }
 
 impl ColorMask {
     pub fn new(band: HueBand, s_min: u8, v_min: u8) -> ColorMask {
+        let mut dmin = [256u16; 256];
+        for (v, d) in dmin.iter_mut().enumerate().skip(v_min as usize) {
+            if let Some(m) = (0..=v as i32).find(|&diff| sat(v as i32, diff) >= s_min as i32) {
+                *d = m as u16;
+            }
+        }
         ColorMask {
             lut: HueLut::new(band),
-            s_min: s_min as i32,
-            v_min: v_min as i32,
+            dmin,
         }
     }
 
@@ -163,11 +169,8 @@ impl ColorMask {
     pub fn test(&self, r: u8, g: u8, b: u8) -> bool {
         let (r, g, b) = (r as i32, g as i32, b as i32);
         let v = r.max(g).max(b);
-        if v < self.v_min {
-            return false;
-        }
         let diff = v - r.min(g).min(b);
-        if sat(v, diff) < self.s_min {
+        if diff < self.dmin[v as usize] as i32 {
             return false;
         }
         self.lut.get(hue(r, g, b, v, diff))

@@ -261,14 +261,8 @@ impl LineTracker {
             .chunks_exact(w)
             .zip(self.gated.chunks_exact_mut(w));
         for (r, (crow, grow)) in rows.enumerate() {
-            let v = self.half + r;
-            for (u, (c, g)) in crow.iter().zip(grow.iter_mut()).enumerate() {
-                *g = if *c != 0 && self.floor.is_floor(&frame.depth_m, u, v, gate) {
-                    255
-                } else {
-                    0
-                };
-            }
+            self.floor
+                .gate_row(&frame.depth_m, self.half + r, gate, crow, grow);
         }
         self.stage = Stage::Floor;
         Ok(())

@@ -53,23 +53,41 @@ impl MedianBlur {
         self.cols.resize(width, 0);
         self.padded.clear();
         self.padded.resize(width + 2 * r, 0);
+        // The column counts of the k rows around y, slid down one row at a time: row
+        // clamp(y - 1 - r) leaves the window and row clamp(y + r) enters it. Every
+        // loop below is a plain byte loop that vectorises.
+        for dy in 0..ksize {
+            let yy = dy.saturating_sub(r).min(height - 1);
+            let row = &src[yy * width..(yy + 1) * width];
+            for (c, &m) in self.cols.iter_mut().zip(row) {
+                *c += (m != 0) as u8;
+            }
+        }
         for y in 0..height {
-            self.cols.iter_mut().for_each(|c| *c = 0);
-            for dy in 0..ksize {
-                let yy = (y + dy).saturating_sub(r).min(height - 1);
-                let row = &src[yy * width..(yy + 1) * width];
-                for (c, &m) in self.cols.iter_mut().zip(row) {
-                    *c += (m != 0) as u8;
+            if y > 0 {
+                let (yo, yi) = ((y - 1).saturating_sub(r), (y + r).min(height - 1));
+                let (out, inn) = (
+                    &src[yo * width..(yo + 1) * width],
+                    &src[yi * width..(yi + 1) * width],
+                );
+                for ((c, &o), &i) in self.cols.iter_mut().zip(out).zip(inn) {
+                    *c = c.wrapping_add((i != 0) as u8).wrapping_sub((o != 0) as u8);
                 }
             }
             let (first, last) = (self.cols[0], self.cols[width - 1]);
             self.padded[..r].iter_mut().for_each(|p| *p = first);
             self.padded[r..r + width].copy_from_slice(&self.cols);
             self.padded[r + width..].iter_mut().for_each(|p| *p = last);
+            // The k-wide horizontal sums, accumulated in the output row.
             let out = &mut dst[y * width..(y + 1) * width];
-            for (x, o) in out.iter_mut().enumerate() {
-                let s: u8 = self.padded[x..x + ksize].iter().sum();
-                *o = if s > majority { 255 } else { 0 };
+            out.copy_from_slice(&self.padded[..width]);
+            for dx in 1..ksize {
+                for (o, &p) in out.iter_mut().zip(&self.padded[dx..dx + width]) {
+                    *o += p;
+                }
+            }
+            for o in out.iter_mut() {
+                *o = if *o > majority { 255 } else { 0 };
             }
         }
         Ok(())

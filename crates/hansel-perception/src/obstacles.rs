@@ -17,7 +17,7 @@
 //! The same pass measures the depth gap that avoidance pivots towards: the mean valid
 //! depth of the left and of the right half of the corridor.
 
-use hansel_core::{is_valid_depth, Intrinsics, PixelBox, RgbdFrame};
+use hansel_core::{Intrinsics, PixelBox, RgbdFrame};
 
 use crate::components::ConnectedComponents;
 use crate::error::{PerceptionError, Result};
@@ -135,6 +135,8 @@ pub struct ObstacleDetector {
     pub(crate) scratch: Vec<u32>,
     /// Plane coefficients of "no plane": the corridor's width of zeros.
     zeros: Vec<f32>,
+    /// One corridor row's depths with invalid ones as 0 (for the gap's sums).
+    clean: Vec<f32>,
 }
 
 impl ObstacleDetector {
@@ -158,6 +160,7 @@ impl ObstacleDetector {
             cur: Vec::with_capacity(64),
             scratch: Vec::with_capacity(w * h),
             zeros: vec![0.0; cw],
+            clean: vec![0.0; cw],
         })
     }
 
@@ -204,9 +207,12 @@ impl ObstacleDetector {
         let (w, c0, c1) = (self.width, self.c0, self.c1);
         let cw = c1 - c0;
         let mid = (c0 + c1) / 2;
+        // The gap's halves: columns c0..mid (left) and mid..c1 (right) of the corridor.
+        let split = mid.saturating_sub(c0).min(cw);
         let (mut sl, mut nl, mut sr, mut nr) = (0.0f64, 0u32, 0.0f64, 0u32);
+        let depth = &frame.depth_m;
         for (r, mrow) in self.mask.chunks_exact_mut(cw).enumerate() {
-            let row = &frame.depth_m[r * w + c0..r * w + c1];
+            let row = &depth[r * w + c0..r * w + c1];
             // The adaptive margin k_mad * MAD_r + tau_margin; no MAD (the row had no
             // valid depth) means no floor model for the row and no candidate.
             let margin = floor
@@ -228,28 +234,55 @@ impl ObstacleDetector {
                 Some(((cols, rc, off), mg)) => (&cols[c0..c1], rc, off, mg),
                 None => (&self.zeros[..], 0.0, 0.0, 0.0),
             };
-            let (mut s, mut n) = (0.0f32, 0u32);
-            for (x, ((&z, m), &cc)) in row.iter().zip(mrow.iter_mut()).zip(cols).enumerate() {
-                let valid = is_valid_depth(z);
-                let c = cc + rc;
-                let below_floor = if c < 0.0 {
-                    (z + mg) * c + off > 0.0
-                } else {
-                    z < thr
-                };
-                *m = if valid && below_floor { 255 } else { 0 };
-                if valid {
-                    s += z;
-                    n += 1;
+            // Branch-free, so that it vectorises: the mask and the valid counts.
+            let mut nv = [0u32; 2];
+            let (ml, mr) = mrow.split_at_mut(split);
+            let (kl, kr) = self.clean.split_at_mut(split);
+            for (half, (zs, (ms, (cs, ks)))) in [
+                (
+                    row[..split].iter(),
+                    (ml.iter_mut(), (cols[..split].iter(), kl)),
+                ),
+                (
+                    row[split..].iter(),
+                    (mr.iter_mut(), (cols[split..].iter(), kr)),
+                ),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let mut n = 0u32;
+                for (((m, k), &z), &cc) in ms.zip(ks.iter_mut()).zip(zs).zip(cs) {
+                    let valid = (z > 0.0) & (z < f32::INFINITY); // is_valid_depth
+                    let c = cc + rc;
+                    let on_plane = c < 0.0;
+                    let below_plane = (z + mg) * c + off > 0.0;
+                    let below_row = z < thr;
+                    let below_floor = (on_plane & below_plane) | (!on_plane & below_row);
+                    *m = ((valid & below_floor) as u8).wrapping_neg();
+                    n += valid as u32;
+                    // Adding 0 for an invalid depth leaves a sum as it is (never -0).
+                    *k = if valid { z } else { 0.0 };
                 }
-                if c0 + x + 1 == mid {
-                    sl += s as f64;
-                    nl += n;
-                    (s, n) = (0.0, 0);
-                }
+                nv[half] = n;
             }
-            sr += s as f64;
-            nr += n;
+            // The halves' sums, each in column order in f32 (as the reference's float32
+            // arrays sum them), as two independent chains.
+            let (a, b) = self.clean.split_at(split);
+            let (mut s0, mut s1) = (0.0f32, 0.0f32);
+            for (&za, &zb) in a.iter().zip(b) {
+                s0 += za;
+                s1 += zb;
+            }
+            let common = a.len().min(b.len());
+            s0 = a[common..].iter().fold(s0, |s, &z| s + z);
+            s1 = b[common..].iter().fold(s1, |s, &z| s + z);
+            if split > 0 {
+                sl += s0 as f64;
+                nl += nv[0];
+            }
+            sr += s1 as f64;
+            nr += nv[1];
         }
         report.gap = DepthGap {
             left_m: (nl > 0).then(|| (sl / nl as f64) as f32),

@@ -83,40 +83,42 @@ impl RowStats {
         // first value): the quantisation check, the counts and the bins in use.
         let centre = hint.filter(|h| h.is_finite()).unwrap_or(first);
         let lo = (centre * TUM_DEPTH_FACTOR as f32) as i32 - (BINS / 2) as i32;
-        let (mut n, mut below, mut above) = (0usize, 0usize, 0usize);
-        let mut quantised = true;
-        let (mut b0, mut b1) = (BINS, 0usize);
-        let mut i = 0;
-        while i < row.len() {
-            let z = row[i];
-            i += stride;
-            if !is_valid_depth(z) {
-                continue;
-            }
-            // z > 0, so adding 0.5 and truncating rounds (no libm call).
-            let q = (z * TUM_DEPTH_FACTOR as f32 + 0.5) as i32;
-            quantised &= q as f32 * self.inv == z;
-            n += 1;
-            let b = q.wrapping_sub(lo);
-            if b < 0 {
-                below += 1;
-            } else if b as usize >= BINS {
-                above += 1;
-            } else {
-                let b = b as usize;
-                self.hist[b] = self.hist[b].wrapping_add(1);
-                b0 = b0.min(b);
-                b1 = b1.max(b);
-            }
+        let mut scan = Scan {
+            hist: &mut self.hist[..BINS],
+            inv: self.inv,
+            lo,
+            n: 0,
+            below: 0,
+            mismatch: 0,
+            b0: BINS,
+            b1: 0,
+        };
+        // The common strides get their own loops (no stepping iterator in the way).
+        match stride {
+            1 => row.iter().for_each(|&z| scan.push(z)),
+            2 => row.chunks(2).for_each(|c| scan.push(c[0])),
+            _ => row.iter().step_by(stride).for_each(|&z| scan.push(z)),
         }
+        let Scan {
+            n,
+            below,
+            mismatch,
+            b0,
+            b1,
+            ..
+        } = scan;
+        let quantised = mismatch == 0;
         let mut result = None;
         if b0 <= b1 {
             if quantised && n < u16::MAX as usize {
+                let mut inside = 0usize;
                 for blk in b0 / BLOCK..=b1 / BLOCK {
                     let r = blk * BLOCK..(blk + 1) * BLOCK;
-                    self.blocks[blk] = self.hist[r].iter().sum();
+                    let c: u16 = self.hist[r].iter().sum();
+                    self.blocks[blk] = c;
+                    inside += c as usize;
                 }
-                result = self.solve_histogram(lo, n, below, above);
+                result = self.solve_histogram(lo, n, below, n - below - inside, b0, b1);
                 self.blocks[b0 / BLOCK..=b1 / BLOCK].fill(0);
             }
             self.hist[b0..=b1].fill(0);
@@ -134,7 +136,16 @@ impl RowStats {
         (result, n)
     }
 
-    fn solve_histogram(&self, lo: i32, n: usize, below: usize, above: usize) -> Option<(f32, f32)> {
+    /// The median and MAD from the histogram, whose bins in use are `b0..=b1`.
+    fn solve_histogram(
+        &self,
+        lo: i32,
+        n: usize,
+        below: usize,
+        above: usize,
+        b0: usize,
+        b1: usize,
+    ) -> Option<(f32, f32)> {
         let inside = n - below - above;
         let (k1, k2) = ((n - 1) / 2, n / 2);
         if below > k1 || below + inside <= k2 {
@@ -143,7 +154,7 @@ impl RowStats {
         // The k1-th and k2-th values (0-based) of the whole row.
         let nth = |k: usize| -> usize {
             let mut seen = below;
-            let mut blk = 0;
+            let mut blk = b0 / BLOCK;
             while seen + self.blocks[blk] as usize <= k {
                 seen += self.blocks[blk] as usize;
                 blk += 1;
@@ -161,58 +172,103 @@ impl RowStats {
         let val = |b: usize| (lo + b as i32) as f32 * self.inv;
         let med = 0.5 * (val(ba) + val(bb));
         // Deviations |z - med| in f32 grow away from the median on either side: merge
-        // the two sides outward and stop at ranks k1 and k2 of the deviations.
-        // Left side: bins at or below the median value; right side: above it.
+        // the two sides outward, a whole bin (equal values, equal deviations) at a time,
+        // and stop at ranks k1 and k2 of the deviations. Left side: bins at or below
+        // the median value; right side: above it. On a tie the left bin goes first.
         let split = if val(bb) <= med { bb } else { ba };
+        // Bins below b0 and above b1 are empty: the sides end there.
+        let hist = &self.hist[..=b1];
+        let b0 = b0 as isize;
         let mut l = split as isize; // next left bin to take
         let mut r = split + 1; // next right bin to take
-        let (mut lcount, mut rcount) = (0u16, 0u16); // taken from the current bin
-        let mut rank = 0usize;
+        let mut rank = 0usize; // deviations taken so far
         let mut d1 = None;
         loop {
-            // Next candidate deviation on each side (skip empty bins).
-            while l >= 0 && lcount >= self.hist[l as usize] {
+            // Next non-empty bin on each side.
+            while l >= b0 && hist[l as usize] == 0 {
                 l -= 1;
-                lcount = 0;
             }
-            while r < BINS && rcount >= self.hist[r] {
+            while r <= b1 && hist[r] == 0 {
                 r += 1;
-                rcount = 0;
             }
-            let dl = (l >= 0).then(|| (val(l as usize) - med).abs());
-            let dr = (r < BINS).then(|| (val(r) - med).abs());
+            let dl = (l >= b0).then(|| (val(l as usize) - med).abs());
+            let dr = (r <= b1).then(|| (val(r) - med).abs());
             // Values outside the window deviate more than anything inside on their side;
             // once a side with such values is exhausted, its next value is unknown.
-            let left_open = l < 0 && below > 0;
-            let right_open = r >= BINS && above > 0;
-            let d = match (dl, dr) {
-                (Some(a), Some(b)) => {
-                    if a <= b {
-                        lcount += 1;
-                        a
-                    } else {
-                        rcount += 1;
-                        b
-                    }
-                }
-                (Some(a), None) if !right_open => {
-                    lcount += 1;
-                    a
-                }
-                (None, Some(b)) if !left_open => {
-                    rcount += 1;
-                    b
-                }
+            let left_open = l < b0 && below > 0;
+            let right_open = r > b1 && above > 0;
+            let take_left = match (dl, dr) {
+                (Some(a), Some(b)) => a <= b,
+                (Some(_), None) if !right_open => true,
+                (None, Some(_)) if !left_open => false,
                 _ => return None,
             };
-            if rank == k1 {
+            let (d, count) = if take_left {
+                let c = hist[l as usize];
+                l -= 1;
+                (dl.unwrap_or(0.0), c as usize)
+            } else {
+                let c = hist[r];
+                r += 1;
+                (dr.unwrap_or(0.0), c as usize)
+            };
+            // This bin holds ranks rank..rank + count.
+            let end = rank + count;
+            if d1.is_none() && k1 < end {
                 d1 = Some(d);
             }
-            if rank == k2 {
+            if k2 < end {
                 let a = d1.unwrap_or(d);
                 return Some((med, 0.5 * (a + d)));
             }
-            rank += 1;
+            rank = end;
+        }
+    }
+}
+
+/// The running state of one row's counting pass.
+struct Scan<'a> {
+    hist: &'a mut [u16],
+    inv: f32,
+    lo: i32,
+    n: usize,
+    below: usize,
+    /// OR of the bit differences between each value and its quantised value.
+    mismatch: u32,
+    b0: usize,
+    b1: usize,
+}
+
+impl Scan<'_> {
+    #[inline(always)]
+    fn push(&mut self, z: f32) {
+        // Rounds z * 5000 to an integer with the 1.5 * 2^23 trick (no float-to-int
+        // conversion): below 2^22 units the result is the nearest integer, which for a
+        // quantised depth q / 5000 is q (its error is under 2^-23 q).
+        const MAGIC: f32 = 12_582_912.0;
+        const MAX_BITS: u32 = 0x4448_0000; // 800.0 m, well below 2^22 units
+        let bits = z.to_bits();
+        // Valid (is_valid_depth: finite and > 0) and below 800 m: bits 1..MAX_BITS.
+        if bits.wrapping_sub(1) >= MAX_BITS - 1 {
+            if bits.wrapping_sub(1) < 0x7f7f_ffff {
+                // Valid but huge: counted, and the row takes the selection path.
+                self.n += 1;
+                self.mismatch |= 1;
+            }
+            return;
+        }
+        let q = ((z * TUM_DEPTH_FACTOR as f32 + MAGIC).to_bits() as i32) - MAGIC.to_bits() as i32;
+        // Bits equal exactly when the values are (both positive and finite).
+        self.mismatch |= (q as f32 * self.inv).to_bits() ^ z.to_bits();
+        self.n += 1;
+        let b = q.wrapping_sub(self.lo);
+        if (b as u32 as usize) < BINS {
+            let b = b as usize;
+            self.hist[b] = self.hist[b].wrapping_add(1);
+            self.b0 = self.b0.min(b);
+            self.b1 = self.b1.max(b);
+        } else if b < 0 {
+            self.below += 1;
         }
     }
 }
