@@ -81,6 +81,29 @@ fn pose_from(
     (r, t0 + Vector3::new(p[3], p[4], p[5]))
 }
 
+/// The left Jacobian of SO(3) at w: exp([w + d]x) ~ exp([J_l(w) d]x) exp([w]x).
+fn so3_left_jacobian(w: &Vector3<f64>) -> Matrix3<f64> {
+    let th2 = w.norm_squared();
+    let (a, b) = if th2 < 1e-6 {
+        // Series of (1 - cos t)/t^2 and (t - sin t)/t^3 (error below 1e-15 here).
+        (0.5 - th2 / 24.0, 1.0 / 6.0 - th2 / 120.0)
+    } else {
+        let th = th2.sqrt();
+        ((1.0 - th.cos()) / th2, (th - th.sin()) / (th2 * th))
+    };
+    let k = skew(w);
+    Matrix3::identity() + k * a + k * k * b
+}
+
+#[inline]
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// Levenberg-Marquardt on the reprojection residuals of the inliers over
+/// R = exp([w]x) R0, t = t0 + v, with the analytic Jacobian: for q = R X + t,
+/// d q / d w = -[R X]x J_l(w), d q / d v = I, and the projection's
+/// d (q_x / q_z) / d q = (1 / z, 0, -q_x / z^2) (same for y).
 fn refine(
     r0: Matrix3<f64>,
     t0: Vector3<f64>,
@@ -89,14 +112,25 @@ fn refine(
     inlier: &[bool],
     lm: &mut Lm,
 ) -> (Matrix3<f64>, Vector3<f64>) {
-    let (p, _) = lm.minimise(SVector::<f64, 6>::zeros(), 10, |p, res| {
+    let (p, _) = lm.minimise_analytic(SVector::<f64, 6>::zeros(), 10, |p, res, jac| {
         let (r, t) = pose_from(&r0, &t0, p);
+        let jl = so3_left_jacobian(&Vector3::new(p[0], p[1], p[2]));
         for i in 0..pts.len() {
             if inlier[i] {
-                let q = r * pts[i] + t;
+                let u = r * pts[i];
+                let q = u + t;
                 let z = if q.z.abs() < 1e-9 { 1e-9 } else { q.z };
-                res.push(q.x / z - x[i].x);
-                res.push(q.y / z - x[i].y);
+                let iz = 1.0 / z;
+                let (px, py) = (q.x * iz, q.y * iz);
+                res.push(px - x[i].x);
+                res.push(py - x[i].y);
+                // d e / d q for each residual, then d e / d w = (u x g)^T J_l.
+                let gx = Vector3::new(iz, 0.0, -px * iz);
+                let gy = Vector3::new(0.0, iz, -py * iz);
+                let wx = jl.tr_mul(&u.cross(&gx));
+                let wy = jl.tr_mul(&u.cross(&gy));
+                jac.extend([wx.x, wx.y, wx.z, gx.x, gx.y, gx.z]);
+                jac.extend([wy.x, wy.y, wy.z, gy.x, gy.y, gy.z]);
             }
         }
     });
@@ -192,6 +226,48 @@ pub fn estimate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let r0 = *Rotation3::from_euler_angles(0.1, -0.2, 0.05).matrix();
+        let t0 = Vector3::new(0.01, -0.02, 0.03);
+        let pts = [Vector3::new(0.3, -0.1, 1.2), Vector3::new(-0.4, 0.2, 2.0)];
+        let x = [Vector2::new(0.1, 0.0), Vector2::new(-0.2, 0.1)];
+        let p0 = SVector::<f64, 6>::new(0.05, -0.03, 0.02, 0.01, 0.0, -0.01);
+        let f = |p: &SVector<f64, 6>| -> Vec<f64> {
+            let (r, t) = pose_from(&r0, &t0, p);
+            pts.iter()
+                .zip(&x)
+                .flat_map(|(pt, xi)| {
+                    let q = r * pt + t;
+                    [q.x / q.z - xi.x, q.y / q.z - xi.y]
+                })
+                .collect()
+        };
+        let (r, t) = pose_from(&r0, &t0, &p0);
+        let jl = so3_left_jacobian(&Vector3::new(p0[0], p0[1], p0[2]));
+        for (k, pt) in pts.iter().enumerate() {
+            let u = r * pt;
+            let q = u + t;
+            let iz = 1.0 / q.z;
+            let g = [
+                Vector3::new(iz, 0.0, -q.x * iz * iz),
+                Vector3::new(0.0, iz, -q.y * iz * iz),
+            ];
+            for (c, g) in g.iter().enumerate() {
+                let w = jl.tr_mul(&u.cross(g));
+                let row = [w.x, w.y, w.z, g.x, g.y, g.z];
+                for j in 0..6 {
+                    let h = 1e-6;
+                    let (mut a, mut b) = (p0, p0);
+                    a[j] += h;
+                    b[j] -= h;
+                    let fd = (f(&a)[2 * k + c] - f(&b)[2 * k + c]) / (2.0 * h);
+                    assert!((fd - row[j]).abs() < 1e-7, "{k} {c} {j}: {fd} {}", row[j]);
+                }
+            }
+        }
+    }
 
     #[test]
     fn recovers_a_planar_floor_motion_exactly_enough() {

@@ -96,13 +96,14 @@ pub fn estimate(
     }
     let (mut r, _, _) = best?;
     for _ in 0..2 {
-        let inl: Vec<usize> = (0..n)
-            .filter(|&i| transfer2(&r, &x1[i], &x2[i]) <= t2)
-            .collect();
-        if inl.len() < 2 {
+        let is_inlier = |i: &usize| transfer2(&r, &x1[*i], &x2[*i]) <= t2;
+        if (0..n).filter(is_inlier).nth(1).is_none() {
             break;
         }
-        if let Some(rr) = kabsch(inl.iter().map(|&i| (bearing(&x1[i]), bearing(&x2[i])))) {
+        let pairs = (0..n)
+            .filter(is_inlier)
+            .map(|i| (bearing(&x1[i]), bearing(&x2[i])));
+        if let Some(rr) = kabsch(pairs) {
             r = rr;
         }
     }

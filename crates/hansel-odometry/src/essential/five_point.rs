@@ -176,10 +176,14 @@ pub fn estimate(
     let mut e_out = skew(&t) * r;
     if cfg.refine && count >= 6 {
         let (r0, t0) = (r, t);
-        let sel: Vec<usize> = (0..n).filter(|&i| inlier[i]).collect();
+        let sel = &inlier[..];
         let (p, _) = lm.minimise(SVector::<f64, 5>::zeros(), 10, |p, res| {
             let (e, _, _) = essential_from(&r0, &t0, p);
-            res.extend(sel.iter().map(|&i| sampson(&e, &x1[i], &x2[i])));
+            res.extend(
+                (0..n)
+                    .filter(|&i| sel[i])
+                    .map(|i| sampson(&e, &x1[i], &x2[i])),
+            );
         });
         let (e2, _, _) = essential_from(&r0, &t0, &p);
         for i in 0..n {

@@ -40,7 +40,16 @@ pub struct Gftt {
     slot_row: [usize; 3],
     /// lambda_min per pixel.
     eig: Vec<f32>,
-    candidates: Vec<(f32, u32)>,
+    /// max(lambda_min) of the last response pass.
+    eig_max: f32,
+    /// Horizontal 3-maxima of the response for three rows (slot = row % 3), and the
+    /// local-maximum flags of one row (non-maximum suppression).
+    hmax: Vec<f32>,
+    hmax_row: [usize; 3],
+    flags: Vec<u8>,
+    /// Candidates as sort keys: f32 bits (positive, so ordered as the value) << 32 |
+    /// pixel index; descending key = strongest first, ties by larger index.
+    candidates: Vec<u64>,
     cell_head: Vec<i32>,
     cell_next: Vec<i32>,
 }
@@ -75,6 +84,8 @@ impl Gftt {
         self.sb = vec![0; 3 * w];
         self.sc = vec![0; 3 * w];
         self.eig = vec![0.0; w * h];
+        self.hmax = vec![0.0; 3 * w];
+        self.flags = vec![0; w];
     }
 
     /// The Shi-Tomasi response of the last [`Gftt::detect`] call (row-major).
@@ -173,6 +184,9 @@ impl Gftt {
         let (w, h) = (self.width, self.height);
         let src = &img.data;
         self.slot_row = [usize::MAX; 3];
+        // Running maximum in eight lanes (`if v > m` is MAXPS, so this vectorises; no
+        // value is NaN: the inputs are integers).
+        let mut lanes = [0.0f32; 8];
         for y in 0..h {
             let rows = [
                 reflect101(y as isize - 1, h),
@@ -197,7 +211,101 @@ impl Gftt {
                 let c = (cm[x] + cc[x] + cp[x]) as f32 * 0.5;
                 e[x] = (a + c) - ((a - c) * (a - c) + b * b).sqrt();
             }
+            let mut chunks = e.chunks_exact(8);
+            for ch in &mut chunks {
+                for k in 0..8 {
+                    lanes[k] = if ch[k] > lanes[k] { ch[k] } else { lanes[k] };
+                }
+            }
+            for &v in chunks.remainder() {
+                lanes[0] = if v > lanes[0] { v } else { lanes[0] };
+            }
         }
+        self.eig_max = lanes.iter().copied().fold(0.0f32, f32::max);
+    }
+
+    /// Horizontal 3-maximum of response row `r` (columns 1 .. w - 1) into slot `r % 3`.
+    #[inline(always)]
+    fn hmax_row(&mut self, r: usize) {
+        let w = self.width;
+        let slot = r % 3;
+        if self.hmax_row[slot] == r {
+            return;
+        }
+        self.hmax_row[slot] = r;
+        let e = &self.eig[r * w..][..w];
+        let d = &mut self.hmax[slot * w..][..w];
+        for x in 1..w - 1 {
+            let m = if e[x - 1] > e[x] { e[x - 1] } else { e[x] };
+            d[x] = if e[x + 1] > m { e[x + 1] } else { m };
+        }
+    }
+
+    /// Thresholded 3 x 3 local maxima (excluding the 1-pixel border) into
+    /// `self.candidates`, row-major: per row, a vectorised flag pass and a scan of the
+    /// flags eight at a time.
+    #[inline(always)]
+    fn nms_impl(&mut self, thresh: f32) {
+        let (w, h) = (self.width, self.height);
+        self.hmax_row = [usize::MAX; 3];
+        for y in 1..h - 1 {
+            for r in [y - 1, y, y + 1] {
+                self.hmax_row(r);
+            }
+            let e = &self.eig[y * w..][..w];
+            let (h0, h1, h2) = (
+                &self.hmax[((y - 1) % 3) * w..][..w],
+                &self.hmax[(y % 3) * w..][..w],
+                &self.hmax[((y + 1) % 3) * w..][..w],
+            );
+            let f = &mut self.flags[..w];
+            for x in 1..w - 1 {
+                let m = if h0[x] > h1[x] { h0[x] } else { h1[x] };
+                let m = if h2[x] > m { h2[x] } else { m };
+                // v >= every neighbour <=> v >= the 3 x 3 maximum (v is in the window).
+                f[x] = ((e[x] > thresh) & (e[x] >= m)) as u8;
+            }
+            f[0] = 0;
+            f[w - 1] = 0;
+            let base = y * w;
+            let mut chunks = f.chunks_exact(8);
+            let mut x0 = 0;
+            for ch in &mut chunks {
+                let mut bits = u64::from_le_bytes(ch.try_into().unwrap());
+                while bits != 0 {
+                    let x = x0 + (bits.trailing_zeros() >> 3) as usize;
+                    bits &= bits - 1;
+                    self.candidates
+                        .push(((e[x].to_bits() as u64) << 32) | (base + x) as u64);
+                }
+                x0 += 8;
+            }
+            for (k, &b) in chunks.remainder().iter().enumerate() {
+                if b != 0 {
+                    let x = x0 + k;
+                    self.candidates
+                        .push(((e[x].to_bits() as u64) << 32) | (base + x) as u64);
+                }
+            }
+        }
+    }
+
+    fn nms(&mut self, thresh: f32) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.nms_avx2(thresh) };
+                return;
+            }
+        }
+        self.nms_impl(thresh)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn nms_avx2(&mut self, thresh: f32) {
+        self.nms_impl(thresh)
     }
 
     fn select(
@@ -207,61 +315,58 @@ impl Gftt {
         min_distance: f32,
         out: &mut Vec<Corner>,
     ) {
-        let (w, h) = (self.width, self.height);
-        let eig = &self.eig;
-        let max = eig.iter().copied().fold(0.0f32, f32::max);
+        let w = self.width;
+        let max = self.eig_max;
         if max <= 0.0 {
             return;
         }
         let thresh = max * quality;
         self.candidates.clear();
-        for y in 1..h - 1 {
-            let row = &eig[y * w..(y + 1) * w];
-            for x in 1..w - 1 {
-                let v = row[x];
-                if v <= thresh {
-                    continue;
-                }
-                let up = &eig[(y - 1) * w + x - 1..(y - 1) * w + x + 2];
-                let dn = &eig[(y + 1) * w + x - 1..(y + 1) * w + x + 2];
-                if v >= row[x - 1]
-                    && v >= row[x + 1]
-                    && up.iter().all(|&u| v >= u)
-                    && dn.iter().all(|&u| v >= u)
-                {
-                    self.candidates.push((v, (y * w + x) as u32));
-                }
+        self.nms(thresh);
+        // Strongest first, ties by larger index: the keys in descending order (a total
+        // order, so the result does not depend on the sort). Sorting is lazy, in
+        // chunks: the greedy pass below consumes a few times `max_corners` candidates.
+        let chunk = (2 * max_corners).max(256);
+        let mut sorted = 0;
+        let sort_next = |c: &mut [u64], sorted: &mut usize| {
+            let rest = &mut c[*sorted..];
+            if rest.len() > chunk {
+                rest.select_nth_unstable_by(chunk, |a, b| b.cmp(a));
+                rest[..chunk].sort_unstable_by(|a, b| b.cmp(a));
+                *sorted += chunk;
+            } else {
+                rest.sort_unstable_by(|a, b| b.cmp(a));
+                *sorted = c.len();
             }
-        }
-        // Strongest first, ties by larger index (a total order, so the result does not
-        // depend on the sort). Only the head that the greedy pass can consume is
-        // sorted at first: the rest is sorted only if the head runs out.
-        let order = |a: &(f32, u32), b: &(f32, u32)| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1));
-        let head = (16 * max_corners).max(1024);
-        let sorted_head = if self.candidates.len() > head {
-            self.candidates.select_nth_unstable_by(head, order);
-            self.candidates[..head].sort_unstable_by(order);
-            head
-        } else {
-            self.candidates.sort_unstable_by(order);
-            self.candidates.len()
+        };
+        let decode = |k: u64| {
+            let i = (k & 0xFFFF_FFFF) as usize;
+            (i % w, i / w, f32::from_bits((k >> 32) as u32))
         };
 
         if min_distance < 1.0 {
-            out.extend(
-                self.candidates
-                    .iter()
-                    .take(max_corners)
-                    .map(|&(v, i)| Corner {
-                        x: (i as usize % w) as f32,
-                        y: (i as usize / w) as f32,
-                        response: v,
-                    }),
-            );
+            while out.len() < max_corners && sorted < self.candidates.len() {
+                let from = sorted;
+                sort_next(&mut self.candidates, &mut sorted);
+                out.extend(
+                    self.candidates[from..sorted]
+                        .iter()
+                        .take(max_corners - out.len())
+                        .map(|&k| {
+                            let (x, y, v) = decode(k);
+                            Corner {
+                                x: x as f32,
+                                y: y as f32,
+                                response: v,
+                            }
+                        }),
+                );
+            }
             return;
         }
         // Minimum-distance rule on a grid of min_distance cells: a conflicting corner is
         // at most one cell away.
+        let h = self.height;
         let cell = min_distance as usize;
         let gw = w.div_ceil(cell);
         let gh = h.div_ceil(cell);
@@ -270,11 +375,10 @@ impl Gftt {
         self.cell_next.clear();
         let md2 = min_distance * min_distance;
         for k in 0..self.candidates.len() {
-            if k == sorted_head {
-                self.candidates[sorted_head..].sort_unstable_by(order);
+            if k == sorted {
+                sort_next(&mut self.candidates, &mut sorted);
             }
-            let (v, i) = self.candidates[k];
-            let (x, y) = ((i as usize % w), (i as usize / w));
+            let (x, y, v) = decode(self.candidates[k]);
             let (cx, cy) = (x / cell, y / cell);
             let mut ok = true;
             'cells: for gy in cy.saturating_sub(1)..(cy + 2).min(gh) {
@@ -353,6 +457,60 @@ mod tests {
                 assert!((a.x - b.x).hypot(a.y - b.y) >= 7.0);
             }
         }
+    }
+
+    /// The vectorised NMS, lazy sort and grid against the plain definition (module
+    /// docs, steps 4 and 5) on random texture of an odd size, with and without spacing.
+    #[test]
+    fn selection_matches_the_plain_definition() {
+        let (w, h) = (97, 61);
+        let mut r = hansel_core::rng::Rng::new(4);
+        let data: Vec<u8> = (0..w * h).map(|_| r.below(256) as u8).collect();
+        let img = GrayImage::new(w, h, data).unwrap();
+        let mut g = Gftt::new();
+        for (max_corners, md) in [(50, 5.0f32), (3000, 0.0), (300, 2.5), (10, 40.0)] {
+            let mut out = Vec::new();
+            g.detect(&img, max_corners, 0.01, md, &mut out);
+            let e = g.response().to_vec();
+            let max = e.iter().copied().fold(0.0f32, f32::max);
+            let mut cand = vec![];
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    let v = e[y * w + x];
+                    let nb = (0..9).all(|k| v >= e[(y + k / 3 - 1) * w + x + k % 3 - 1]);
+                    if v > max * 0.01 && nb {
+                        cand.push((v, y * w + x));
+                    }
+                }
+            }
+            cand.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
+            let mut want: Vec<Corner> = vec![];
+            for (v, i) in cand {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                if want.len() < max_corners
+                    && want
+                        .iter()
+                        .all(|c| (c.x - x).powi(2) + (c.y - y).powi(2) >= md * md)
+                {
+                    want.push(Corner { x, y, response: v });
+                }
+            }
+            assert_eq!(out, want, "{max_corners} {md}");
+        }
+        // The portable kernels give the same response and candidates.
+        let (mut p, mut out_p, mut out) = (Gftt::new(), vec![], vec![]);
+        p.resize(w, h);
+        p.response_impl(&img);
+        p.select(500, 0.01, 3.0, &mut out_p);
+        g.detect(&img, 500, 0.01, 3.0, &mut out);
+        assert_eq!(p.response(), g.response());
+        assert_eq!(out_p, out);
+        p.candidates.clear();
+        p.nms_impl(p.eig_max * 0.01);
+        let portable = p.candidates.clone();
+        g.candidates.clear();
+        g.nms(g.eig_max * 0.01);
+        assert_eq!(portable, g.candidates);
     }
 
     #[test]

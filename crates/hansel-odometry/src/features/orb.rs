@@ -32,14 +32,24 @@ const OPENCV_UNSET_ANGLE_DEG: f32 = -1.0;
 const GAUSS7: [u32; 7] = [287, 537, 781, 886, 781, 537, 287];
 const BLUR_RADIUS: usize = 3;
 
+/// The blurred image is followed by this many zero bytes, so that every descriptor
+/// patch is a `&[u8; PATCH_SPAN]` indexed by `u16` offsets (no bounds checks).
+const PATCH_SPAN: usize = 1 << 16;
+/// Largest pattern offset (px) after the -1 deg rotation; checked in `new`.
+const PATCH_RADIUS: usize = 16;
+
 /// Computes ORB descriptors at supplied corners; owns its blurred image.
 #[derive(Clone, Debug)]
 pub struct OrbExtractor {
     offsets: [(isize, isize); 512],
     width: usize,
+    height: usize,
+    /// `offsets` as linear offsets from the patch corner (-16, -16) for `width`,
+    /// (p0, p1) of bit i at 2i, 2i + 1; empty when the patch does not fit PATCH_SPAN.
+    linear: Vec<u16>,
     blurred: Vec<u8>,
-    tmp: Vec<u16>,
-    acc: Vec<u32>,
+    /// Ring of seven horizontally smoothed rows (slot = row % 7).
+    ring: Vec<u32>,
 }
 
 impl Default for OrbExtractor {
@@ -65,12 +75,36 @@ impl OrbExtractor {
                 offsets[2 * i + k] = (cv_round(px * a - py * b), cv_round(px * b + py * a));
             }
         }
+        assert!(offsets
+            .iter()
+            .all(|&(x, y)| x.unsigned_abs() <= PATCH_RADIUS && y.unsigned_abs() <= PATCH_RADIUS));
         OrbExtractor {
             offsets,
             width: 0,
+            height: 0,
+            linear: Vec::new(),
             blurred: Vec::new(),
-            tmp: Vec::new(),
-            acc: Vec::new(),
+            ring: Vec::new(),
+        }
+    }
+
+    fn resize(&mut self, w: usize, h: usize) {
+        if (self.width, self.height) == (w, h) && self.blurred.len() == w * h + PATCH_SPAN {
+            return;
+        }
+        self.width = w;
+        self.height = h;
+        self.blurred = vec![0; w * h + PATCH_SPAN];
+        self.ring = vec![0; 7 * w];
+        self.linear.clear();
+        let r = PATCH_RADIUS as isize;
+        // Largest offset 32 w + 32: inside the span and a u16.
+        if 2 * PATCH_RADIUS * w + 2 * PATCH_RADIUS < PATCH_SPAN {
+            self.linear.extend(
+                self.offsets
+                    .iter()
+                    .map(|&(x, y)| ((y + r) * w as isize + (x + r)) as u16),
+            );
         }
     }
 
@@ -95,44 +129,54 @@ impl OrbExtractor {
         self.blur_impl(img)
     }
 
+    /// Horizontal pass of image row `y` into ring slot `y % 7`: 8 fractional bits,
+    /// (sum_k g_k I[x + k - 3] + 8) >> 4, the taps paired by symmetry (same integers).
+    #[inline(always)]
+    fn blur_row(&mut self, src: &[u8], y: usize) {
+        let (w, r) = (self.width, BLUR_RADIUS);
+        let s = &src[y * w..][..w];
+        let d = &mut self.ring[(y % 7) * w..][..w];
+        let [g0, g1, g2, g3, ..] = GAUSS7;
+        for x in r..w - r {
+            let acc = g0 * (s[x - 3] as u32 + s[x + 3] as u32)
+                + g1 * (s[x - 2] as u32 + s[x + 2] as u32)
+                + g2 * (s[x - 1] as u32 + s[x + 1] as u32)
+                + g3 * s[x] as u32;
+            d[x] = (acc + 8) >> 4;
+        }
+    }
+
     #[inline(always)]
     fn blur_impl(&mut self, img: &GrayImage) {
         let (w, h) = (img.width, img.height);
-        self.width = w;
-        self.blurred.clear();
-        self.blurred.extend_from_slice(&img.data);
-        self.tmp.clear();
-        self.tmp.resize(w * h, 0);
-        if w <= 2 * BLUR_RADIUS || h <= 2 * BLUR_RADIUS {
+        let r = BLUR_RADIUS;
+        let src = &img.data;
+        if w <= 2 * r || h <= 2 * r {
+            self.blurred[..w * h].copy_from_slice(src);
             return;
         }
-        let r = BLUR_RADIUS;
-        for y in 0..h {
-            let src = &img.data[y * w..(y + 1) * w];
-            let dst = &mut self.tmp[y * w..(y + 1) * w];
-            for x in r..w - r {
-                let acc: u32 = GAUSS7
-                    .iter()
-                    .zip(&src[x - r..x + r + 1])
-                    .map(|(&g, &v)| g * v as u32)
-                    .sum();
-                dst[x] = ((acc + 8) >> 4) as u16; // 8 fractional bits
-            }
+        // Border: rows 0..3 and h-3..h, columns 0..3 and w-3..w are copied.
+        self.blurred[..r * w].copy_from_slice(&src[..r * w]);
+        self.blurred[(h - r) * w..w * h].copy_from_slice(&src[(h - r) * w..]);
+        for y in 0..2 * r {
+            self.blur_row(src, y);
         }
-        // Vertical pass row by row (vectorises across x).
-        self.acc.clear();
-        self.acc.resize(w, 0);
+        let [g0, g1, g2, g3, ..] = GAUSS7;
         for y in r..h - r {
-            self.acc.fill(1 << 19);
-            for (k, &g) in GAUSS7.iter().enumerate() {
-                let src = &self.tmp[(y + k - r) * w..][..w];
-                for (a, &v) in self.acc.iter_mut().zip(src) {
-                    *a += g * v as u32;
-                }
-            }
-            let dst = &mut self.blurred[y * w..][..w];
-            for (d, &a) in dst[r..w - r].iter_mut().zip(&self.acc[r..w - r]) {
-                *d = (a >> 20) as u8;
+            self.blur_row(src, y + r);
+            let t = |k: usize| &self.ring[((y + k - r) % 7) * w..][..w];
+            let (t0, t1, t2, t3, t4, t5, t6) = (t(0), t(1), t(2), t(3), t(4), t(5), t(6));
+            let row = y * w;
+            let dst = &mut self.blurred[row..][..w];
+            dst[..r].copy_from_slice(&src[row..row + r]);
+            dst[w - r..].copy_from_slice(&src[row + w - r..row + w]);
+            for x in r..w - r {
+                let a = (1 << 19)
+                    + g0 * (t0[x] + t6[x])
+                    + g1 * (t1[x] + t5[x])
+                    + g2 * (t2[x] + t4[x])
+                    + g3 * t3[x];
+                dst[x] = (a >> 20) as u8;
             }
         }
     }
@@ -152,26 +196,45 @@ impl OrbExtractor {
         if w <= 2 * ORB_EDGE || h <= 2 * ORB_EDGE || img.data.len() != w * h {
             return;
         }
+        self.resize(w, h);
         self.blur(img);
         let (lo, hix, hiy) = (
             ORB_EDGE as f32,
             (w - ORB_EDGE) as f32,
             (h - ORB_EDGE) as f32,
         );
+        let corner_of = |c: &Corner| (cv_round(c.x) as usize, cv_round(c.y) as usize);
         for c in corners {
             // runByImageBorder: keep lo <= x < w - lo, same for y.
             if !(c.x >= lo && c.x < hix && c.y >= lo && c.y < hiy) {
                 continue;
             }
-            let (cx, cy) = (cv_round(c.x), cv_round(c.y));
-            let center = cy * w as isize + cx;
+            let (cx, cy) = corner_of(c);
             let mut d = [0u64; 4];
-            for i in 0..256 {
-                let (x0, y0) = self.offsets[2 * i];
-                let (x1, y1) = self.offsets[2 * i + 1];
-                let v0 = self.blurred[(center + y0 * w as isize + x0) as usize];
-                let v1 = self.blurred[(center + y1 * w as isize + x1) as usize];
-                d[i >> 6] |= ((v0 < v1) as u64) << (i & 63);
+            if self.linear.len() == 512 {
+                // The patch from (cx - 16, cy - 16) on: PATCH_SPAN bytes exist past any
+                // pixel (the zero padding), and every u16 offset is inside it.
+                let start = (cy - PATCH_RADIUS) * w + cx - PATCH_RADIUS;
+                let patch: &[u8; PATCH_SPAN] =
+                    self.blurred[start..start + PATCH_SPAN].try_into().unwrap();
+                let lin: &[u16; 512] = self.linear[..].try_into().unwrap();
+                for (word, pairs) in d.iter_mut().zip(lin.chunks_exact(128)) {
+                    let mut v = 0u64;
+                    for j in 0..64 {
+                        let (o0, o1) = (pairs[2 * j], pairs[2 * j + 1]);
+                        v |= ((patch[o0 as usize] < patch[o1 as usize]) as u64) << j;
+                    }
+                    *word = v;
+                }
+            } else {
+                let center = (cy * w + cx) as isize;
+                for i in 0..256 {
+                    let (x0, y0) = self.offsets[2 * i];
+                    let (x1, y1) = self.offsets[2 * i + 1];
+                    let v0 = self.blurred[(center + y0 * w as isize + x0) as usize];
+                    let v1 = self.blurred[(center + y1 * w as isize + x1) as usize];
+                    d[i >> 6] |= ((v0 < v1) as u64) << (i & 63);
+                }
             }
             kept.push(*c);
             desc.push(d);
@@ -180,7 +243,7 @@ impl OrbExtractor {
 
     /// The smoothed image of the last [`OrbExtractor::compute`] call.
     pub fn blurred(&self) -> &[u8] {
-        &self.blurred
+        &self.blurred[..self.width * self.height]
     }
 }
 
@@ -246,5 +309,19 @@ mod tests {
         // Random texture: descriptors of different places differ in about half the bits.
         let d: u32 = (0..4).map(|k| (desc[0][k] ^ desc[2][k]).count_ones()).sum();
         assert!((64..192).contains(&d), "{d}");
+        // The portable blur gives the same image, and the checked descriptor path (wide
+        // images) the same bits.
+        let fast = e.blurred().to_vec();
+        let mut p = OrbExtractor::new();
+        p.resize(w, h);
+        p.blur_impl(&img);
+        assert_eq!(p.blurred(), &fast[..]);
+        // compute() re-derives `linear` only on a size change, so force the checked path.
+        let mut q = OrbExtractor::new();
+        q.resize(w, h);
+        q.linear.clear();
+        let (mut k3, mut d3) = (vec![], vec![]);
+        q.compute(&img, &corners, &mut k3, &mut d3);
+        assert_eq!(d3, desc);
     }
 }

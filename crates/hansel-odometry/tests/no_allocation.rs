@@ -1,0 +1,120 @@
+//! The steady state of the VO step allocates nothing of its own. A counting global
+//! allocator (this test binary's own; the binary holds this one test, so no other
+//! thread allocates meanwhile) counts every `alloc`, `alloc_zeroed` and `realloc`
+//! while armed.
+//!
+//! - The front end (grey, GFTT, ORB, matching) allocates nothing after a warm-up.
+//! - A whole step allocates only inside kornia-3d's minimal solvers, which return a
+//!   `Vec` of solutions per RANSAC sample (`solve_ap3p_multi`, `essential_5pt`): at
+//!   most a few allocations per RANSAC iteration, none per point. Measured and
+//!   bounded here, per method.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use hansel_core::tum::TumSequence;
+use hansel_odometry::features::gftt::Gftt;
+use hansel_odometry::features::orb::OrbExtractor;
+use hansel_odometry::features::GrayImage;
+use hansel_odometry::matching::match_ratio;
+use hansel_odometry::{CameraMount, VisualOdometry, VoParams};
+
+struct Counting;
+
+static ARMED: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        System.alloc(layout)
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        System.alloc_zeroed(layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        System.realloc(ptr, layout, new_size)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    ALLOCS.store(0, Ordering::Relaxed);
+    ARMED.store(true, Ordering::Relaxed);
+    let out = f();
+    ARMED.store(false, Ordering::Relaxed);
+    (out, ALLOCS.load(Ordering::Relaxed))
+}
+
+#[test]
+fn steady_state_steps_allocate_nothing_of_their_own() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
+    let Ok(seq) = TumSequence::open(&dir) else {
+        eprintln!("NOTICE: {} not found, test skipped", dir.display());
+        return;
+    };
+    let frames: Vec<_> = (0..seq.len().min(30))
+        .map(|i| seq.load(i).unwrap())
+        .collect();
+
+    // Front end: nothing at all once the buffers have their size.
+    let (mut g, mut gftt, mut orb) = (GrayImage::default(), Gftt::new(), OrbExtractor::new());
+    let (mut corners, mut kept, mut desc, mut prev, mut m) =
+        (vec![], vec![], Vec::new(), Vec::new(), vec![]);
+    let mut front = |f: &hansel_core::RgbdFrame| {
+        g.set_from_rgb(f.width as usize, f.height as usize, &f.rgb);
+        gftt.detect(&g, 500, 0.01, 7.0, &mut corners);
+        std::mem::swap(&mut prev, &mut desc);
+        orb.compute(&g, &corners, &mut kept, &mut desc);
+        match_ratio(&prev, &desc, 0.75, &mut m);
+        m.len()
+    };
+    for f in &frames[..3] {
+        front(f);
+    }
+    // Vec capacities grow to the largest frame seen: warm up on all, then count.
+    for f in &frames {
+        front(f);
+    }
+    let (_, n) = counted(|| frames.iter().map(&mut front).sum::<usize>());
+    assert_eq!(n, 0, "front end allocated {n} times");
+
+    for params in [VoParams::rgbd(), VoParams::five_point()] {
+        let mut vo =
+            VisualOdometry::new(seq.camera.intrinsics(), CameraMount::default(), params).unwrap();
+        for f in &frames {
+            vo.step(f).unwrap();
+        }
+        vo.reset();
+        vo.step(&frames[0]).unwrap();
+        let (updates, n) = counted(|| {
+            frames[1..]
+                .iter()
+                .filter(|f| vo.step(f).unwrap().is_update())
+                .count()
+        });
+        let steps = frames.len() - 1;
+        let per_step = n as f64 / steps as f64;
+        println!(
+            "{:?}: {steps} steps, {updates} updates, {n} allocations ({per_step:.1} per step, all in kornia-3d's minimal solvers)",
+            vo.params().method
+        );
+        assert_eq!(updates, steps);
+        // A few per RANSAC sample: the iteration counts here are tens, not hundreds.
+        assert!(per_step < 400.0, "{per_step} allocations per step");
+    }
+}
