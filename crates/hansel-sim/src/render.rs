@@ -6,14 +6,24 @@
 //! per frame by their projected bounds, so most pixels test only the floor. Colour is
 //! base colour x texture x light (+ the floor's specular highlight); the line's edges
 //! are anti-aliased analytically from the distance field and the pixel's footprint on
-//! the floor. Sensor noise is a counter-based hash of (seed, stamp, pixel), so a frame
-//! is the same whatever renders it, in whatever order.
+//! the floor. Sensor noise is a pure function of (seed, stamp, row): each row draws
+//! from its own stream seeded by a hash of the three (see
+//! [`Renderer::render`], pass 3), so a frame is the same whatever renders it, in
+//! whatever order, row by row or all at once.
+//!
+//! Cost (the budget is 3 ms a frame on one core): rows are shaded in passes over
+//! plain per-row arrays that the compiler vectorises on baseline x86-64 and aarch64
+//! (floors and roundings in f32 arithmetic, no libm calls and no saturating
+//! conversions in the hot loops); only the texel fetch (one load of a packed bilinear
+//! quad) and the paint's distance field are scalar, and the paint is sampled only
+//! near the line's edges; wide primitives are clipped per row to the columns their
+//! rays can meet.
 
 use hansel_core::rng::splitmix64;
 use hansel_core::{Intrinsics, Pose3, RgbdFrame, Stamp, INVALID_DEPTH};
 
 use crate::scene::{Material, Prim, Scene, Solid, CONE_BAND};
-use crate::texture::{cell_hash, fast_floor, Level};
+use crate::texture::{cell_hash, fast_floor, floor_f, floor_i, round_fi, Level};
 use crate::world::FloorMaterial;
 
 /// The depth and colour sensor model (PROTOCOL.md section 1).
@@ -86,7 +96,6 @@ pub struct View<'a> {
 #[derive(Clone, Debug)]
 pub struct Renderer {
     k: Intrinsics,
-    gauss: Vec<f32>,
     cands: Vec<Cand>,
     row: Vec<(u16, u16, u32)>,
     /// Light and highlight at every `GRID_STEP` pixels: (diffuse light, specular).
@@ -97,6 +106,46 @@ pub struct Renderer {
     /// One row of linear colour and z-depth before the sensor model.
     rgb_row: Vec<f32>,
     z_row: Vec<f32>,
+    /// 0, 1, 2, ... as f32: the column of each pixel, for loops over plain slices.
+    ufs: Vec<f32>,
+    bufs: RowBufs,
+}
+
+/// Per-row scratch of the floor and sensor passes: one plain array per quantity, so
+/// that each pass is a simple loop over slices that the compiler vectorises.
+#[derive(Clone, Debug, Default)]
+struct RowBufs {
+    /// Index of the texel quad, then the quad itself (four grey levels).
+    quad: Vec<u32>,
+    /// Bilinear weights.
+    ax: Vec<f32>,
+    ay: Vec<f32>,
+    /// 0.72 on a tile seam, else 1.
+    seam: Vec<f32>,
+    /// Tile brightness.
+    tv: Vec<f32>,
+    /// Paint coverage.
+    cov: Vec<f32>,
+    /// Diffuse light and highlight, from the light grid.
+    light: Vec<f32>,
+    spec: Vec<f32>,
+    /// The sensor noise's random words: three per pixel for colour (interleaved like
+    /// the row), then one per pixel for depth.
+    words: Vec<u32>,
+}
+
+impl RowBufs {
+    fn resize(&mut self, w: usize) {
+        self.quad.resize(w, 0);
+        self.ax.resize(w, 0.0);
+        self.ay.resize(w, 0.0);
+        self.seam.resize(w, 0.0);
+        self.tv.resize(w, 0.0);
+        self.cov.resize(w, 0.0);
+        self.light.resize(w, 0.0);
+        self.spec.resize(w, 0.0);
+        self.words.resize((4 * w).next_multiple_of(NOISE_LANES), 0);
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -228,13 +277,9 @@ fn intersect(solid: &Solid, o: [f32; 3], d: [f32; 3], t_max: f32) -> Option<Hit>
 
 impl Renderer {
     pub fn new(k: Intrinsics) -> Renderer {
-        // Inverse normal CDF at 1024 quantiles: a Gaussian draw from 10 random bits.
-        let gauss = (0..1024)
-            .map(|i| inverse_normal_cdf((i as f64 + 0.5) / 1024.0) as f32)
-            .collect();
+        let ufs = (0..k.width).map(|u| u as f32).collect();
         Renderer {
             k,
-            gauss,
             cands: Vec::new(),
             row: Vec::new(),
             grid: Vec::new(),
@@ -243,6 +288,8 @@ impl Renderer {
             grid_h: 0,
             rgb_row: Vec::new(),
             z_row: Vec::new(),
+            ufs,
+            bufs: RowBufs::default(),
         }
     }
 
@@ -300,8 +347,9 @@ impl Renderer {
         let frame_seed = splitmix64(view.noise_seed ^ splitmix64(view.stamp.0 as u64));
         let noisy_colour = sensor.colour_sigma > 0.0;
         let noisy_depth = sensor.depth_noise_per_m2 > 0.0;
-        let drop_below = (sensor.dropout.clamp(0.0, 1.0) * 16384.0) as u64;
-        let noisy = noisy_colour || noisy_depth || drop_below > 0;
+        // A pixel drops out when 16 random bits fall below this.
+        let drop16 = (sensor.dropout.clamp(0.0, 1.0) * 65536.0).round() as u32;
+        let noisy = noisy_colour || noisy_depth || drop16 > 0;
         let inv_factor = 1.0 / sensor.depth_factor;
         let gap = view.gap_arc_m.map(|(a, b)| {
             (
@@ -313,6 +361,7 @@ impl Renderer {
         let gw = self.grid_w;
         self.rgb_row.resize(3 * w, 0.0);
         self.z_row.resize(w, 0.0);
+        self.bufs.resize(w);
 
         for v in 0..h {
             let base = row_base(v as f32);
@@ -328,7 +377,16 @@ impl Renderer {
             self.row.clear();
             for c in &self.cands {
                 if (c.v0 as usize) <= v && v <= c.v1 as usize && c.zmin < t_floor_far {
-                    self.row.push((c.u0, c.u1, c.idx));
+                    let pr = prim(c.idx);
+                    // Wide bounds (walls, shelving) are narrowed to the pixels whose
+                    // rays can meet the solid in front of the floor.
+                    if c.u1 - c.u0 >= NARROW_MIN_PX {
+                        if let Some((a, b)) = row_span(pr, o, base, du, t_floor_far, c.u0, c.u1) {
+                            self.row.push((a, b, c.idx));
+                        }
+                    } else {
+                        self.row.push((c.u0, c.u1, c.idx));
+                    }
                 }
             }
             // The floor footprint of a pixel in this row (for mip level and paint edges).
@@ -350,9 +408,11 @@ impl Renderer {
             }
 
             // Pass 1, the floor under every pixel.
-            if du[2] == 0.0 {
-                // No roll: the floor's depth is the row's, the floor point advances
-                // linearly and the footprint (mip level) is the row's.
+            // Without roll the floor's depth is the row's, the floor point advances
+            // linearly and the footprint (mip level) is the row's. A roll too small to
+            // change the depth across the row in f32 counts as none.
+            let no_roll = du[2] == 0.0 || (du[2] * w as f32).abs() < 1e-7 * dz0.abs();
+            if no_roll {
                 let t_row = if dz0 < -1e-9 {
                     -o[2] / dz0
                 } else {
@@ -362,7 +422,15 @@ impl Renderer {
                     let fp = t_row / fx / graze_sqrt;
                     let p0 = [o[0] + t_row * base[0], o[1] + t_row * base[1]];
                     let dp = [t_row * du[0], t_row * du[1]];
-                    floor.shade_row(p0, dp, fp, &self.grid_row, &mut self.rgb_row);
+                    floor.shade_row(
+                        p0,
+                        dp,
+                        fp,
+                        &self.grid_row,
+                        &self.ufs,
+                        &mut self.bufs,
+                        &mut self.rgb_row,
+                    );
                     self.z_row.fill(t_row);
                 } else {
                     self.rgb_row.fill(0.0);
@@ -424,38 +492,66 @@ impl Renderer {
             let pix_row = v * w;
             let out_rgb = &mut out.rgb[3 * pix_row..3 * (pix_row + w)];
             let out_z = &mut out.depth_m[pix_row..pix_row + w];
-            for u in 0..w {
-                let bits = if noisy {
-                    splitmix64(frame_seed ^ (pix_row + u) as u64)
-                } else {
-                    0
-                };
-                for k in 0..3 {
-                    let mut val = self.rgb_row[3 * u + k] * 255.0;
-                    if noisy_colour {
-                        val +=
-                            sensor.colour_sigma * self.gauss[((bits >> (10 * k)) & 1023) as usize];
-                    }
-                    // Round half up without a libm call; `as` saturates below 0.
-                    out_rgb[3 * u + k] = ((val + 0.5) as i32).clamp(0, 255) as u8;
+            let b = &mut self.bufs;
+            // 3a: the row's random words, from a stream seeded by a hash of (seed,
+            // stamp, row): sixteen xorshift32 lanes (shifts and xors only, so it
+            // vectorises), four words per pixel (the buffer is a whole number of
+            // lane steps; the words past 4 w are not used).
+            if noisy {
+                let row_seed =
+                    splitmix64(frame_seed ^ (v as u64).wrapping_mul(0xA24B_AED4_963E_E407));
+                let mut lanes = [0u32; NOISE_LANES];
+                for (l, s) in lanes.iter_mut().enumerate() {
+                    *s = (splitmix64(row_seed.wrapping_add(l as u64)) >> 32) as u32 | 1;
                 }
-                let z = self.z_row[u];
-                out_z[u] = if z >= sensor.min_range_m
-                    && z <= sensor.max_range_m
-                    && ((bits >> 40) & 16383) >= drop_below
-                {
-                    let zn = if noisy_depth {
-                        z + sensor.depth_noise_per_m2
-                            * z
-                            * z
-                            * self.gauss[((bits >> 30) & 1023) as usize]
-                    } else {
-                        z
-                    };
-                    // Quantised like a 16-bit sensor, with the same arithmetic as the
-                    // TUM reader (units times 1/factor), so written frames read back
-                    // bit for bit.
-                    ((zn * sensor.depth_factor + 0.5) as u32) as f32 * inv_factor
+                for chunk in b.words.chunks_exact_mut(NOISE_LANES) {
+                    for (x, o) in lanes.iter_mut().zip(chunk.iter_mut()) {
+                        *x ^= *x << 13;
+                        *x ^= *x >> 17;
+                        *x ^= *x << 5;
+                        *o = *x;
+                    }
+                }
+            }
+            let (cwords, zwords) = b.words[..4 * w].split_at(3 * w);
+            // 3b: colour, element by element: a draw per channel from its word's low
+            // 24 bits (vectorised).
+            let cs = if noisy_colour {
+                sensor.colour_sigma
+            } else {
+                0.0
+            };
+            let (cscale, cbias) = (cs * GAUSS_SCALE, 0.5 - cs * GAUSS_SCALE * GAUSS_MEAN);
+            for ((o8, &c), &wd) in out_rgb.iter_mut().zip(&self.rgb_row).zip(cwords) {
+                // Round half up, clamped to 0..=255 (NaN to 0), in f32 arithmetic only.
+                let y = c * 255.0 + (irwin_hall(wd) as f32 * cscale + cbias);
+                let y = if y > 0.0 { y } else { 0.0 };
+                let y = if y < 255.0 { y } else { 255.0 };
+                *o8 = floor_i(y) as u8;
+            }
+            // 3c: depth: a draw from the low 24 bits of the pixel's fourth word, and a
+            // dropout from 16 spare bits of two colour words (vectorised).
+            let (zmin, zmax) = (sensor.min_range_m, sensor.max_range_m);
+            let coeff = if noisy_depth {
+                sensor.depth_noise_per_m2
+            } else {
+                0.0
+            };
+            let factor = sensor.depth_factor;
+            for (((oz, &z), &wz), &wc) in out_z.iter_mut().zip(&self.z_row).zip(zwords).zip(cwords)
+            {
+                let zn = z + coeff * z * z * ((irwin_hall(wz) as f32 - GAUSS_MEAN) * GAUSS_SCALE);
+                let keep = ((wz >> 24) | (wc >> 24) << 8) >= drop16;
+                // Quantised like a 16-bit sensor, with the same arithmetic as the TUM
+                // reader (units times 1/factor), so written frames read back bit for
+                // bit. The units are floored in f32 (exact below 2^22; out-of-range
+                // lanes are discarded below).
+                let y = zn * factor + 0.5;
+                let y = if y > 0.0 { y } else { 0.0 };
+                let y = if y < 4e6 { y } else { 4e6 };
+                let q = floor_f(y) * inv_factor;
+                *oz = if z >= zmin && z <= zmax && keep {
+                    q
                 } else {
                     INVALID_DEPTH
                 };
@@ -684,35 +780,328 @@ impl<'a> FloorShader<'a> {
         self.shade(p, 1.0 / fp, lvl, tv, grid_row, uf)
     }
 
-    /// A whole row whose floor point is `p0 + u * dp` with footprint `fp`.
+    /// A whole row whose floor point is `p0 + u * dp` with footprint `fp`, in passes
+    /// over plain slices: the arithmetic of [`FloorShader::shade`], reordered so that
+    /// all but the texel fetch and the paint vectorise.
+    #[allow(clippy::too_many_arguments)]
     fn shade_row(
         &self,
         p0: [f32; 2],
         dp: [f32; 2],
         fp: f32,
         grid_row: &[[f32; 2]],
+        ufs: &[f32],
+        b: &mut RowBufs,
         out: &mut [f32],
     ) {
-        let lvl = self.scene.floor_texture.level_for(fp);
+        let sc = self.scene;
+        let lvl = sc.floor_texture.level_for(fp);
         let inv_fp = 1.0 / fp;
-        let mut tile = (i32::MIN, i32::MIN);
-        let mut tv = 1.0;
-        for (u, px) in out.chunks_exact_mut(3).enumerate() {
-            let uf = u as f32;
+        let n = ufs.len();
+        let (quad, ax, ay) = (&mut b.quad[..n], &mut b.ax[..n], &mut b.ay[..n]);
+        let seam = &mut b.seam[..n];
+        let (tv, cov) = (&mut b.tv[..n], &mut b.cov[..n]);
+        let (light, spec) = (&mut b.light[..n], &mut b.spec[..n]);
+        let out = &mut out[..3 * n];
+
+        // a: the floor point's texel, bilinear weights, tile and seam.
+        let mask = (lvl.size() - 1) as u32;
+        let inv_texel = lvl.inv_texel_m();
+        let (inv_tile, seam_w) = (self.inv_tile, self.seam_w);
+        for u in 0..n {
+            let uf = ufs[u];
             let p = [p0[0] + uf * dp[0], p0[1] + uf * dp[1]];
-            // The tile changes every few hundred pixels at most: hash it once.
-            let t = (
-                fast_floor(p[0] * self.inv_tile),
-                fast_floor(p[1] * self.inv_tile),
-            );
-            if t != tile {
-                tile = t;
-                tv = self.tile_var(t.0, t.1);
+            let gx = p[0] * inv_texel - 0.5;
+            let gy = p[1] * inv_texel - 0.5;
+            // The texel below-left: floor(g) as round(g - 1/2) (exact: g - 1/2 has no
+            // rounding error in range). At a tie, g an integer, round-half-even may
+            // give floor(g) - 1 with weight 1: the same sample, bit for bit, as
+            // weight 0 at floor(g) (the texels are small integers).
+            let (rx, ix) = round_fi(gx - 0.5);
+            let (ry, iy) = round_fi(gy - 0.5);
+            ax[u] = gx - rx;
+            ay[u] = gy - ry;
+            quad[u] = lvl.quad_index(ix as u32 & mask, iy as u32 & mask);
+            // On a seam where the fraction of the tile coordinate is below the seam's
+            // width: 0 <= g - round(g) < w (the same test: w < 1/2).
+            let (gu, gv) = (p[0] * inv_tile, p[1] * inv_tile);
+            let du = gu - round_fi(gu).0;
+            let dv = gv - round_fi(gv).0;
+            seam[u] = if (du >= 0.0 && du < seam_w) || (dv >= 0.0 && dv < seam_w) {
+                0.72
+            } else {
+                1.0
+            };
+        }
+
+        // b: the texel fetch (one load).
+        let quads = lvl.quads();
+        for q in quad.iter_mut() {
+            *q = quads[*q as usize];
+        }
+        // The tile's brightness, by runs: the tile coordinates are monotonic along
+        // the row (floors of rounded linear functions), so each tile's pixels are
+        // one run, found by galloping search and hashed once.
+        let tile_at = |u: usize| {
+            let uf = ufs[u];
+            let p = [p0[0] + uf * dp[0], p0[1] + uf * dp[1]];
+            (fast_floor(p[0] * inv_tile), fast_floor(p[1] * inv_tile))
+        };
+        let mut u = 0;
+        while u < n {
+            let t = tile_at(u);
+            // Invariant: tile_at(lo) == t; hi is past the run or n.
+            let (mut lo, mut hi, mut stride) = (u, n, 1);
+            while lo + stride < n {
+                if tile_at(lo + stride) != t {
+                    hi = lo + stride;
+                    break;
+                }
+                lo += stride;
+                stride *= 2;
             }
-            px.copy_from_slice(&self.shade(p, inv_fp, lvl, tv, grid_row, uf));
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if tile_at(mid) == t {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            tv[u..hi].fill(self.tile_var(t.0, t.1));
+            u = hi;
+        }
+
+        // c: paint coverage. Runs shorter than the near-line map's cells whose first
+        // point is far from the line are skipped whole; within the others, pixels
+        // are skipped by the distance field's own bound: the (bilinear) field changes
+        // by at most sqrt(2) per metre, and a pixel has paint only nearer than
+        // `reach`, so a pixel at distance d rules out (d - reach) / (1.5 step) more.
+        cov.fill(0.0);
+        let mut painted = n..0;
+        if self.show_line {
+            let paint = &sc.paint;
+            let hw = sc.paint_half_width_m;
+            let reach = hw + 0.5 * fp + 1e-4;
+            let solid = hw - 0.5 * fp - 1e-4;
+            let step = (dp[0] * dp[0] + dp[1] * dp[1]).sqrt();
+            let inv_step = 1.0 / (1.5 * step);
+            let run = ((0.9 * paint.coarse_cell_m() / step) as usize).clamp(1, 64);
+            let mut u0 = 0;
+            while u0 < n {
+                let u1 = (u0 + run).min(n);
+                let uf = ufs[u0];
+                if !paint.near_run(p0[0] + uf * dp[0], p0[1] + uf * dp[1]) {
+                    u0 = u1;
+                    continue;
+                }
+                let mut u = u0;
+                while u < u1 {
+                    let uf = ufs[u];
+                    let p = [p0[0] + uf * dp[0], p0[1] + uf * dp[1]];
+                    let (dist, arc) = paint.sample(p[0], p[1]);
+                    if dist >= reach {
+                        // `as` saturates: a zero step (never here) skips the run.
+                        u += (((dist - reach) * inv_step) as usize).max(1);
+                        continue;
+                    }
+                    if dist <= solid && self.gap.is_none() {
+                        // Inside the paint by more than half a footprint: full cover
+                        // here and for as many pixels as the bound allows.
+                        let k = (((solid - dist) * inv_step) as usize).max(1);
+                        let end = (u + k).min(u1);
+                        cov[u..end].fill(1.0);
+                        painted = painted.start.min(u)..painted.end.max(end);
+                        u = end;
+                        continue;
+                    }
+                    if paint.near(p[0], p[1]) {
+                        let mut c = ((hw - dist) * inv_fp + 0.5).clamp(0.0, 1.0);
+                        if c > 0.0 && self.in_gap(arc) {
+                            c = 0.0;
+                        }
+                        cov[u] = c;
+                        if c > 0.0 {
+                            painted = painted.start.min(u)..painted.end.max(u + 1);
+                        }
+                    }
+                    u += 1;
+                }
+                u0 = u1;
+            }
+        }
+
+        // d: light and highlight, linear between the grid's columns.
+        const FI: [f32; GRID_STEP_U] = {
+            let mut f = [0.0; GRID_STEP_U];
+            let mut k = 0;
+            while k < GRID_STEP_U {
+                f[k] = k as f32 * (1.0 / GRID_STEP_U as f32);
+                k += 1;
+            }
+            f
+        };
+        for (i, (l, s)) in light
+            .chunks_mut(GRID_STEP_U)
+            .zip(spec.chunks_mut(GRID_STEP_U))
+            .enumerate()
+        {
+            let (g0, g1) = (grid_row[i], grid_row[i + 1]);
+            for ((l, s), &fi) in l.iter_mut().zip(s.iter_mut()).zip(&FI) {
+                *l = g0[0] + (g1[0] - g0[0]) * fi;
+                *s = g0[1] + (g1[1] - g0[1]) * fi;
+            }
+        }
+
+        // e: bilinear texture, tile and seam, light; then again with the paint where
+        // there is any (the same arithmetic: with no cover it gives the same bits).
+        let (fr, pr) = (sc.floor_rgb, sc.paint_rgb);
+        for u in 0..n {
+            let tex = bilinear(quad[u], ax[u], ay[u]);
+            let fl = tex * tv[u] * seam[u];
+            let (l, sp) = (light[u], spec[u]);
+            out[3 * u] = (fr[0] * fl) * l + sp;
+            out[3 * u + 1] = (fr[1] * fl) * l + 0.96 * sp;
+            out[3 * u + 2] = (fr[2] * fl) * l + 0.88 * sp;
+        }
+        for u in painted {
+            let tex = bilinear(quad[u], ax[u], ay[u]);
+            let shade = tex * tv[u] * seam[u];
+            let c = cov[u];
+            let paint_shade = 1.0 + 0.25 * (tex - 1.0);
+            let fl = shade * (1.0 - c);
+            let pa = paint_shade * c;
+            let (l, sp) = (light[u], spec[u]);
+            out[3 * u] = (fr[0] * fl + pr[0] * pa) * l + sp;
+            out[3 * u + 1] = (fr[1] * fl + pr[1] * pa) * l + 0.96 * sp;
+            out[3 * u + 2] = (fr[2] * fl + pr[2] * pa) * l + 0.88 * sp;
         }
     }
 }
+
+/// The bilinear sample of a texel quad (see [`Level::quads`]) with weights (ax, ay),
+/// over 128: [`Level::sample`]'s arithmetic.
+#[inline(always)]
+fn bilinear(q: u32, ax: f32, ay: f32) -> f32 {
+    let t00 = (q & 255) as f32;
+    let t10 = ((q >> 8) & 255) as f32;
+    let t01 = ((q >> 16) & 255) as f32;
+    let t11 = (q >> 24) as f32;
+    let top = t00 + (t10 - t00) * ax;
+    let bot = t01 + (t11 - t01) * ax;
+    (top + (bot - top) * ay) * (1.0 / 128.0)
+}
+
+/// Columns narrower than this keep their culled bounds; wider ones are narrowed per
+/// row by [`row_span`].
+const NARROW_MIN_PX: u16 = 24;
+
+/// The columns of `u0..=u1` whose rays (this row's, `base + u du` from `o`) can meet
+/// `pr` at a depth in (NEAR, t_hi], as a range with a pixel's margin, or None. In the
+/// plane of the row's rays, with coordinates (t, s = t u), the solid (its planes for a
+/// box, its bounding box for a round solid) is a convex polygon, and u = s / t over it
+/// is bounded by its vertices.
+fn row_span(
+    pr: &Prim,
+    o: [f32; 3],
+    base: [f32; 3],
+    du: [f32; 3],
+    t_hi: f32,
+    u0: u16,
+    u1: u16,
+) -> Option<(u16, u16)> {
+    let t_hi = (t_hi as f64).min(1e4);
+    let tn = NEAR as f64;
+    let (a0, a1) = (u0 as f64, u1 as f64);
+    let mut poly = [[0f64; 2]; 16];
+    let mut next = [[0f64; 2]; 16];
+    poly[..4].copy_from_slice(&[
+        [tn, tn * a0],
+        [tn, tn * a1],
+        [t_hi, t_hi * a1],
+        [t_hi, t_hi * a0],
+    ]);
+    let mut len = 4;
+    let bb;
+    let planes: &[[f32; 4]] = match &pr.solid {
+        Solid::Convex { planes } => planes,
+        _ => {
+            let (lo, hi) = (pr.lo, pr.hi);
+            bb = [
+                [1.0, 0.0, 0.0, hi[0]],
+                [-1.0, 0.0, 0.0, -lo[0]],
+                [0.0, 1.0, 0.0, hi[1]],
+                [0.0, -1.0, 0.0, -lo[1]],
+                [0.0, 0.0, 1.0, hi[2]],
+                [0.0, 0.0, -1.0, -lo[2]],
+            ];
+            &bb
+        }
+    };
+    let f = |x: [f32; 3]| [x[0] as f64, x[1] as f64, x[2] as f64];
+    let (o, base, du) = (f(o), f(base), f(du));
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for p in planes {
+        if len + 1 > poly.len() {
+            break; // cannot happen for the solids here; the polygon so far bounds
+        }
+        // n . (o + t base + s du) <= d  <=>  ka t + kb s <= kc.
+        let nrm = f([p[0], p[1], p[2]]);
+        let (ka, kb, kc) = (dot(nrm, base), dot(nrm, du), p[3] as f64 - dot(nrm, o));
+        let val = |q: [f64; 2]| ka * q[0] + kb * q[1] - kc;
+        let mut m = 0;
+        for i in 0..len {
+            let (c, d) = (poly[i], poly[(i + 1) % len]);
+            let (fc, fd) = (val(c), val(d));
+            if fc <= 0.0 {
+                next[m] = c;
+                m += 1;
+            }
+            if (fc <= 0.0) != (fd <= 0.0) {
+                let r = fc / (fc - fd);
+                next[m] = [c[0] + (d[0] - c[0]) * r, c[1] + (d[1] - c[1]) * r];
+                m += 1;
+            }
+        }
+        if m == 0 {
+            return None;
+        }
+        std::mem::swap(&mut poly, &mut next);
+        len = m;
+    }
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for q in &poly[..len] {
+        let u = q[1] / q[0];
+        lo = lo.min(u);
+        hi = hi.max(u);
+    }
+    let lo = (lo.floor() - 1.0).max(a0);
+    let hi = (hi.ceil() + 1.0).min(a1);
+    if lo > hi {
+        return None;
+    }
+    Some((lo as u16, hi as u16))
+}
+
+/// Lanes of the sensor noise's per-row stream.
+const NOISE_LANES: usize = 16;
+
+/// A (nearly) Gaussian draw from the low 24 bits of a random word: the Irwin-Hall
+/// sum of four 6-bit uniforms, as an integer in 0..=252; standardised by
+/// `(s - GAUSS_MEAN) * GAUSS_SCALE` it is within 0.5 % of the normal CDF, its tails
+/// cut at 3.4 sigma (like a table of 1024 quantiles). Integer arithmetic only.
+#[inline(always)]
+fn irwin_hall(w: u32) -> i32 {
+    // Fields a, b, c, d at bits 0, 6, 12, 18: a + b at bit 0 and c + d at bit 12 (no
+    // carries: each sum is below 128), then the two sums.
+    let m = (w & 0x03_F03F) + ((w >> 6) & 0x03_F03F);
+    ((m & 0xFFF) + (m >> 12)) as i32
+}
+
+/// Mean and 1 / sigma of [`irwin_hall`]: four uniforms on 0..=63 have mean 126 and
+/// variance 4 (64^2 - 1) / 12 = 1365.
+const GAUSS_MEAN: f32 = 126.0;
+const GAUSS_SCALE: f32 = 1.0 / 36.945_906;
 
 /// The near plane of culling, metres of z-depth.
 const CULL_NEAR: f32 = 0.01;
@@ -793,52 +1182,5 @@ fn surface_albedo(scene: &Scene, pr: &Prim, p: [f32; 3], n: [f32; 3], fp: f32) -
                 }
             }
         }
-    }
-}
-
-/// Acklam's rational approximation of the inverse normal CDF (|error| < 1.2e-9).
-#[allow(clippy::excessive_precision)] // the coefficients as published
-fn inverse_normal_cdf(p: f64) -> f64 {
-    const A: [f64; 6] = [
-        -3.969683028665376e1,
-        2.209460984245205e2,
-        -2.759285104469687e2,
-        1.383577518672690e2,
-        -3.066479806614716e1,
-        2.506628277459239,
-    ];
-    const B: [f64; 5] = [
-        -5.447609879822406e1,
-        1.615858368580409e2,
-        -1.556989798598866e2,
-        6.680131188771972e1,
-        -1.328068155288572e1,
-    ];
-    const C: [f64; 6] = [
-        -7.784894002430293e-3,
-        -3.223964580411365e-1,
-        -2.400758277161838,
-        -2.549671010366219,
-        4.374664141464968,
-        2.938163982698783,
-    ];
-    const D: [f64; 4] = [
-        7.784695709041462e-3,
-        3.224671290700398e-1,
-        2.445134137142996,
-        3.754408661907416,
-    ];
-    let pl = 0.02425;
-    if p < pl {
-        let q = (-2.0 * p.ln()).sqrt();
-        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
-            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    } else if p <= 1.0 - pl {
-        let q = p - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
-            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
-    } else {
-        -inverse_normal_cdf(1.0 - p)
     }
 }

@@ -6,7 +6,7 @@
 
 use crate::course::{Course, Obstacle};
 use crate::geometry::{Shape2, P2};
-use crate::texture::{self, Texture};
+use crate::texture::{self, fast_floor, Texture};
 use crate::world::{self, FloorMaterial, World};
 use crate::SimError;
 
@@ -255,6 +255,10 @@ pub struct PaintField {
     /// floor is far from the line and skips the fine field.
     near: Vec<bool>,
     near_nx: usize,
+    /// `near` dilated by one coarse cell, with a border of one cell all round: false
+    /// at a point means that nothing within one coarse cell of it is near the line.
+    near_dilated: Vec<bool>,
+    near_ny: usize,
 }
 
 /// Fine cells per side of a coarse cell of [`PaintField`]'s near-line map.
@@ -313,6 +317,19 @@ impl PaintField {
                 }
             }
         }
+        let (dx, dy) = (near_nx + 2, near_ny + 2);
+        let mut near_dilated = vec![false; dx * dy];
+        for y in 0..near_ny {
+            for x in 0..near_nx {
+                if near[y * near_nx + x] {
+                    for yy in y..y + 3 {
+                        for xx in x..x + 3 {
+                            near_dilated[yy * dx + xx] = true;
+                        }
+                    }
+                }
+            }
+        }
         PaintField {
             origin,
             cell_m,
@@ -323,7 +340,30 @@ impl PaintField {
             arc_m: arc,
             near,
             near_nx,
+            near_dilated,
+            near_ny,
         }
+    }
+
+    /// Side of the coarse cells of the near-line map, metres.
+    #[inline(always)]
+    pub fn coarse_cell_m(&self) -> f32 {
+        self.cell_m * NEAR_CELL as f32
+    }
+
+    /// False where every point within [`PaintField::coarse_cell_m`] of (x, y) is
+    /// certainly not [`PaintField::near`] the line: a run of pixels shorter than that
+    /// on the floor needs no paint if its first point is not `near_run`.
+    #[inline(always)]
+    pub fn near_run(&self, x: f32, y: f32) -> bool {
+        let s = self.inv_cell_m * (1.0 / NEAR_CELL as f32);
+        let cx = fast_floor((x - self.origin[0]) * s);
+        let cy = fast_floor((y - self.origin[1]) * s);
+        let (nx, ny) = (self.near_nx as i32, self.near_ny as i32);
+        if cx < -1 || cy < -1 || cx > nx || cy > ny {
+            return false;
+        }
+        self.near_dilated[((cy + 1) * (nx + 2) + cx + 1) as usize]
     }
 
     /// False where (x, y) is certainly farther than the cap from the line.

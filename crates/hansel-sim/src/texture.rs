@@ -23,6 +23,14 @@ pub struct Level {
     n: usize,
     inv_texel_m: f32,
     data: Vec<u8>,
+    /// For the floor's row sampler: at every texel (i, j) the four texels of its
+    /// bilinear footprint, (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1), one byte
+    /// each, so that a sample is one load. Stored in 4 x 4 blocks of one cache line
+    /// (see [`Level::quad_index`]), whatever direction a row of pixels crosses it.
+    /// Empty unless built with [`Texture::with_quads`].
+    quad: Vec<u32>,
+    /// log2 of the blocks per side (`n / 4`).
+    block_shift: u32,
 }
 
 impl Level {
@@ -46,6 +54,48 @@ impl Level {
         let bot = t(i0, j1) + (t(i1, j1) - t(i0, j1)) * ax;
         top + (bot - top) * ay
     }
+
+    /// Texels per side (a power of two).
+    #[inline(always)]
+    pub fn size(&self) -> usize {
+        self.n
+    }
+
+    /// Texels per metre.
+    #[inline(always)]
+    pub fn inv_texel_m(&self) -> f32 {
+        self.inv_texel_m
+    }
+
+    /// Where texel (i, j) (both already wrapped to `0..n`) is stored in [`Level::quads`].
+    #[inline(always)]
+    pub fn quad_index(&self, i: u32, j: u32) -> u32 {
+        (((j >> 2) << self.block_shift) + (i >> 2)) << 4 | (j & 3) << 2 | (i & 3)
+    }
+
+    /// The packed bilinear footprints (empty unless the texture has them).
+    #[inline(always)]
+    pub fn quads(&self) -> &[u32] {
+        &self.quad
+    }
+
+    fn build_quads(&mut self) {
+        let n = self.n;
+        let mask = n - 1;
+        let d = &self.data;
+        let mut quad = vec![0u32; n * n];
+        for j in 0..n {
+            for i in 0..n {
+                let (i1, j1) = ((i + 1) & mask, (j + 1) & mask);
+                let q = d[j * n + i] as u32
+                    | (d[j * n + i1] as u32) << 8
+                    | (d[j1 * n + i] as u32) << 16
+                    | (d[j1 * n + i1] as u32) << 24;
+                quad[self.quad_index(i as u32, j as u32) as usize] = q;
+            }
+        }
+        self.quad = quad;
+    }
 }
 
 /// `floor` as an integer without a libm call (targets without SSE4.1 have no floor
@@ -54,6 +104,37 @@ impl Level {
 pub fn fast_floor(x: f32) -> i32 {
     let i = x as i32;
     i - (x < i as f32) as i32
+}
+
+/// 1.5 * 2^23: adding it rounds an f32 of magnitude below 2^22 to an integer.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// `floor`, in f32 arithmetic only (add, subtract, compare: the compiler vectorises it
+/// on baseline SSE2, which has neither a floor instruction nor a cheap saturating
+/// float-to-int conversion). Exact for |x| < 2^22; finite but meaningless beyond.
+#[inline(always)]
+pub fn floor_f(x: f32) -> f32 {
+    let r = (x + ROUND_MAGIC) - ROUND_MAGIC; // x rounded to nearest
+    r - if r > x { 1.0 } else { 0.0 }
+}
+
+/// `x` rounded to the nearest integer (ties to even), as f32 and as i32, in f32
+/// arithmetic and bit moves only. Exact for |x| < 2^22; arbitrary (never a panic)
+/// beyond.
+#[inline(always)]
+pub fn round_fi(x: f32) -> (f32, i32) {
+    let m = x + ROUND_MAGIC;
+    (
+        m - ROUND_MAGIC,
+        m.to_bits() as i32 - ROUND_MAGIC.to_bits() as i32,
+    )
+}
+
+/// [`fast_floor`] in f32 arithmetic and bit moves only (see [`floor_f`]): equal to it
+/// for |x| < 2^22; an arbitrary value (never a panic) beyond.
+#[inline(always)]
+pub fn floor_i(x: f32) -> i32 {
+    (floor_f(x) + ROUND_MAGIC).to_bits() as i32 - ROUND_MAGIC.to_bits() as i32
 }
 
 /// Texels per side of every texture at level 0.
@@ -107,9 +188,20 @@ impl Texture {
                 n,
                 inv_texel_m: 1.0 / (texel_m * (1u32 << k) as f32),
                 data,
+                quad: Vec::new(),
+                block_shift: (n / 4).trailing_zeros(),
             })
             .collect();
         Texture { levels }
+    }
+
+    /// Adds the packed bilinear footprints that [`Level::quads`] returns (4 bytes per
+    /// texel more: only the floor, which the renderer samples row by row, needs them).
+    pub fn with_quads(mut self) -> Texture {
+        for l in &mut self.levels {
+            l.build_quads();
+        }
+        self
     }
 }
 
@@ -192,7 +284,7 @@ pub fn floor_texture(material: FloorMaterial, contrast: f32, seed: u64) -> Textu
             blotches(&mut rng, 300, 1, 3, 0.5 * contrast, &mut f); // rare pits
         }
     }
-    Texture::from_level0(texel_m, quantise(&f))
+    Texture::from_level0(texel_m, quantise(&f)).with_quads()
 }
 
 /// A general-purpose surface texture for walls, boxes and shelves (8 mm texels).
