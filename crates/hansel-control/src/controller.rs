@@ -166,7 +166,8 @@ impl Controller {
                     diag,
                 );
             }
-            if gap > self.params.safety.max_stamp_gap_s {
+            // A tolerance of 1 ns: two dropped frames at 20 Hz are exactly 150 ms.
+            if gap > self.params.safety.max_stamp_gap_s + 1e-9 {
                 events.push(Event::StampGap {
                     t_s: secs(now),
                     gap_s: gap,

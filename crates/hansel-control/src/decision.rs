@@ -211,7 +211,7 @@ impl DecisionLayer {
             Phase::Stage1 { .. } => self.stage1(cues, dt, crumbs, events),
             Phase::Stage2 { .. } => self.stage2(cues, crumbs, events),
             Phase::AlignCrumb { .. } => self.align(cues, events),
-            Phase::Stabilize { .. } => self.stabilize(cues, events),
+            Phase::Stabilize { .. } => self.stabilize(cues, crumbs, events),
             Phase::Failed => unreachable_stop(),
         }
     }
@@ -253,7 +253,14 @@ impl DecisionLayer {
                 });
             }
             Some(mut st) => {
-                if d.is_none_or(|d| d > a.resume_clearance_m) {
+                // A pivot holds at least pivot_min_s whatever the clearance: the pivot
+                // itself turns the obstacle out of view.
+                let pivot_holding = st
+                    .pivot_since
+                    .is_some_and(|since| now.secs_since(since) < a.pivot_min_s - 1e-9);
+                if pivot_holding {
+                    st.clear_since = None;
+                } else if d.is_none_or(|d| d > a.resume_clearance_m) {
                     let since = *st.clear_since.get_or_insert(now);
                     if now.secs_since(since) >= a.release_s - 1e-9 {
                         self.avoid = None;
@@ -337,8 +344,19 @@ impl DecisionLayer {
         }
         let since = self.lost_since.unwrap_or(now);
         if now.secs_since(since) < self.p.recovery.grace_s - 1e-9 {
+            let lf = &self.p.line_following;
+            let command = if lf.grace_turn > 0.0 {
+                let s = if self.last_seen_right {
+                    -lf.grace_turn
+                } else {
+                    lf.grace_turn
+                };
+                twist(0.0, s, lf.wheel_max)
+            } else {
+                self.last_follow
+            };
             return Plan {
-                command: self.last_follow,
+                command,
                 behaviour: Behaviour::Grace,
             };
         }
@@ -615,7 +633,7 @@ impl DecisionLayer {
         }
     }
 
-    fn stabilize(&mut self, cues: &Cues, events: &mut Vec<Event>) -> Plan {
+    fn stabilize(&mut self, cues: &Cues, crumbs: &mut LineMap, events: &mut Vec<Event>) -> Plan {
         let Phase::Stabilize { until, cycle } = self.phase else {
             return unreachable_stop();
         };
@@ -640,20 +658,13 @@ impl DecisionLayer {
             });
         }
         events.push(Event::StabilizeLost { t_s: secs(now) });
-        // The cycle's attempt failed; continue the budget from here.
-        let attempts = cycle + 1;
-        if attempts >= self.p.recovery.n_max {
-            self.phase = Phase::Failed;
-            events.push(Event::RecoveryFailed {
-                t_s: secs(now),
-                reason: FailReason::BudgetExhausted,
-            });
-            return Plan {
-                command: WheelCommand::STOP,
-                behaviour: Behaviour::Failed,
-            };
+        // Algorithm "recovery": a failed Stabilize falls through to the budget check
+        // and then to Stage 2, like a Stage 1 that ran out of time. The naive baseline
+        // has no budget: it just searches again.
+        if self.p.recovery.strategy == RecoveryStrategy::Naive {
+            return self.start_stage1(cycle, now, events);
         }
-        self.start_stage1(attempts, now, events)
+        self.after_failed_attempt(cycle, cues, crumbs, events)
     }
 }
 

@@ -25,10 +25,13 @@ impl Stamp {
     }
     /// Seconds elapsed from `earlier` to `self` (negative if `earlier` is later).
     pub fn secs_since(self, earlier: Stamp) -> f64 {
-        (self.0 - earlier.0) as f64 * 1e-9
+        // In i128: stamps from a sensor can be anything, and a difference must not
+        // overflow (a panic in the controller is never acceptable).
+        (self.0 as i128 - earlier.0 as i128) as f64 * 1e-9
     }
+    /// `self + s` seconds, saturating at the ends of the range.
     pub fn add_secs(self, s: f64) -> Stamp {
-        Stamp(self.0 + (s * 1e9).round() as i64)
+        Stamp(self.0.saturating_add((s * 1e9).round() as i64))
     }
 }
 

@@ -1,0 +1,1083 @@
+//! The Decision Layer driven by scripted cue sequences at 20 Hz (stamps 50 ms apart):
+//! P1 avoid > P2 follow > P3 two-stage recovery, the grace window, confirmation
+//! counting, Stage 1 and Stage 2 timers, the cycle budget, stabilisation and the
+//! `naive` and `tuned` variants. Every expected tick index is computed from the
+//! profile's parameters, so the tests follow a retuned profile.
+
+use std::f64::consts::PI;
+
+use hansel_control::params::ControlParams;
+use hansel_control::{
+    Behaviour, Cues, DecisionLayer, Event, FailReason, LineCue, Phase, Plan, Threat,
+};
+use hansel_core::pose::wrap_angle;
+use hansel_core::{Pose2, Stamp, WheelCommand};
+use hansel_odometry::LineMap;
+use hansel_perception::{LineSource, Side, TrackerMode};
+
+/// The control period.
+const DT: f64 = 0.05;
+
+fn stamp(k: usize) -> Stamp {
+    Stamp::from_millis(50 * k as i64)
+}
+
+/// The number of 50 ms ticks after which `s` seconds have elapsed (the decision layer
+/// compares elapsed times with a nanosecond tolerance, so 0.6 s is 12 ticks).
+fn ticks(s: f64) -> usize {
+    (s / DT - 1e-6).ceil().max(0.0) as usize
+}
+
+fn profile(name: &str) -> ControlParams {
+    ControlParams::load(name).unwrap_or_else(|e| panic!("profile {name}: {e}"))
+}
+
+// ---- cues
+
+/// A clear line: near mask, error `e`, passes the confirmation test.
+fn line(e: f64) -> LineCue {
+    LineCue {
+        source: LineSource::Near,
+        error: Some(e),
+        confirming: true,
+        candidate: true,
+    }
+}
+
+/// A confirming frame with the line centred.
+fn confirming() -> LineCue {
+    line(0.0)
+}
+
+/// The line in view (near mask) but failing the confirmation test, and too small to
+/// be a candidate.
+fn seen() -> LineCue {
+    LineCue {
+        source: LineSource::Near,
+        error: Some(0.1),
+        confirming: false,
+        candidate: false,
+    }
+}
+
+/// A relaxed near blob large enough to be a candidate, not (yet) confirming.
+fn candidate() -> LineCue {
+    LineCue {
+        source: LineSource::Near,
+        error: Some(0.1),
+        confirming: false,
+        candidate: true,
+    }
+}
+
+fn far(e: f64) -> LineCue {
+    LineCue {
+        source: LineSource::Far,
+        error: Some(e),
+        confirming: false,
+        candidate: false,
+    }
+}
+
+fn lost() -> LineCue {
+    LineCue::lost()
+}
+
+// ---- the script
+
+#[derive(Clone, Debug)]
+struct Tick {
+    k: usize,
+    plan: Plan,
+    events: Vec<Event>,
+}
+
+impl Tick {
+    fn has(&self, f: impl Fn(&Event) -> bool) -> bool {
+        self.events.iter().any(f)
+    }
+    fn behaviour(&self) -> Behaviour {
+        self.plan.behaviour
+    }
+    fn command(&self) -> WheelCommand {
+        self.plan.command
+    }
+}
+
+/// A decision layer, its breadcrumb map and the world the cues describe; the pose,
+/// threat and gap side persist until changed.
+struct Script {
+    d: DecisionLayer,
+    map: LineMap,
+    next: usize,
+    pose: Pose2,
+    threat: Option<f64>,
+    gap: Option<Side>,
+    log: Vec<Tick>,
+}
+
+impl Script {
+    fn new(p: ControlParams) -> Script {
+        let map = LineMap::new(p.breadcrumbs.spacing_m, p.breadcrumbs.capacity).unwrap();
+        Script {
+            d: DecisionLayer::new(p),
+            map,
+            next: 0,
+            pose: Pose2::IDENTITY,
+            threat: None,
+            gap: None,
+            log: Vec::new(),
+        }
+    }
+
+    fn load(name: &str) -> Script {
+        Script::new(profile(name))
+    }
+
+    fn p(&self) -> &ControlParams {
+        self.d.params()
+    }
+
+    /// One tick at stamp `next * 50 ms`.
+    fn tick(&mut self, line: LineCue) -> Tick {
+        let cues = Cues {
+            stamp: stamp(self.next),
+            line,
+            threat: self.threat.map(|d| Threat { distance_m: d }),
+            gap_side: self.gap,
+            pose: self.pose,
+        };
+        let mut events = Vec::new();
+        let plan = self.d.plan(&cues, &mut self.map, &mut events);
+        let wheel_max = self.p().line_following.wheel_max;
+        assert!(
+            plan.command.within(wheel_max),
+            "tick {}: command {:?} outside +-{wheel_max}",
+            self.next,
+            plan.command
+        );
+        let t = Tick {
+            k: self.next,
+            plan,
+            events,
+        };
+        self.log.push(t.clone());
+        self.next += 1;
+        t
+    }
+
+    fn run(&mut self, n: usize, line: LineCue) -> Vec<Tick> {
+        (0..n).map(|_| self.tick(line)).collect()
+    }
+
+    /// Ticks on `line` until an event matches `f`; that tick. Panics after `max` ticks.
+    fn run_until(&mut self, line: LineCue, max: usize, f: impl Fn(&Event) -> bool) -> Tick {
+        for _ in 0..max {
+            let t = self.tick(line);
+            if t.has(&f) {
+                return t;
+            }
+        }
+        panic!(
+            "no matching event within {max} ticks; last events: {:?}",
+            self.log.iter().rev().take(3).collect::<Vec<_>>()
+        );
+    }
+
+    /// Follows for a second with error `e`, then loses the line; asserts the grace
+    /// window and returns the tick of `LineLost` (which is also Stage 1's start).
+    fn follow_then_lose(&mut self, e: f64) -> usize {
+        for t in self.run(20, line(e)) {
+            assert_eq!(t.behaviour(), Behaviour::Follow, "{t:?}");
+        }
+        let k0 = self.next;
+        let g = ticks(self.p().recovery.grace_s);
+        let t = self.run_until(lost(), g + 1, |e| matches!(e, Event::LineLost { .. }));
+        assert_eq!(
+            t.k,
+            k0 + g,
+            "LineLost {g} ticks after the first absent frame"
+        );
+        assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+        assert_eq!(t.behaviour(), Behaviour::Spin);
+        t.k
+    }
+
+    /// The first tick at or after `from` with an event matching `f`.
+    fn first(&self, from: usize, f: impl Fn(&Event) -> bool) -> Option<usize> {
+        self.log
+            .iter()
+            .filter(|t| t.k >= from)
+            .find(|t| t.has(&f))
+            .map(|t| t.k)
+    }
+
+    fn count(&self, f: impl Fn(&Event) -> bool) -> usize {
+        self.log
+            .iter()
+            .map(|t| t.events.iter().filter(|e| f(e)).count())
+            .sum()
+    }
+}
+
+/// The magnitude of an in-place turn: both wheels equal and opposite.
+fn spin_rate(c: WheelCommand) -> f64 {
+    assert!(
+        (c.left + c.right).abs() < 1e-12,
+        "not an in-place turn: {c:?}"
+    );
+    c.right
+}
+
+/// The length of the longest run of consecutive ticks with behaviour `b`.
+fn longest_run(ticks: &[Tick], b: Behaviour) -> usize {
+    let (mut best, mut cur) = (0, 0);
+    for t in ticks {
+        cur = if t.behaviour() == b { cur + 1 } else { 0 };
+        best = best.max(cur);
+    }
+    best
+}
+
+/// The crumb Stage 2 should pick: nearest to `from` among those farther than `min_m`.
+fn expected_target(crumbs: &[Pose2], from: &Pose2, min_m: f64) -> Pose2 {
+    *crumbs
+        .iter()
+        .filter(|c| c.distance_to(from) > min_m)
+        .min_by(|a, b| a.distance_to(from).total_cmp(&b.distance_to(from)))
+        .expect("a crumb beyond the minimum distance")
+}
+
+// =====================================================================================
+// Grace window
+// =====================================================================================
+
+#[test]
+fn a_dropout_shorter_than_the_grace_window_is_bridged() {
+    let g = ticks(profile("paper").recovery.grace_s);
+    // Every dropout length that stays inside the window.
+    for absent in 1..g {
+        let mut s = Script::load("paper");
+        s.run(20, line(0.2));
+        let k0 = s.next;
+        let grace = s.run(absent, lost());
+        for (i, t) in grace.iter().enumerate() {
+            assert_eq!(t.behaviour(), Behaviour::Grace, "absent {absent}: {t:?}");
+            // One command for the whole window (what it is, holding the last
+            // line-following command or turning toward the line, is the profile's).
+            assert_eq!(t.command(), grace[0].command());
+            assert_eq!(
+                t.has(|e| matches!(e, Event::GraceStarted { .. })),
+                i == 0,
+                "GraceStarted on the first absent frame only"
+            );
+        }
+        let back = s.tick(line(0.1));
+        assert_eq!(back.behaviour(), Behaviour::Follow);
+        assert!(back.has(|e| matches!(e, Event::GraceEnded { .. })));
+        assert_eq!(s.first(k0, |e| matches!(e, Event::LineLost { .. })), None);
+        assert_eq!(s.d.phase(), Phase::Following);
+        assert_eq!(s.d.recovery_start(), None);
+        assert_eq!(s.d.mode(stamp(s.next)), TrackerMode::Normal);
+    }
+}
+
+#[test]
+fn the_far_mask_alone_keeps_the_line_and_ends_the_grace_window() {
+    let mut s = Script::load("paper");
+    s.run(20, line(0.0));
+    s.run(ticks(s.p().recovery.grace_s) - 1, lost());
+    let t = s.tick(far(0.2));
+    assert_eq!(t.behaviour(), Behaviour::FollowFar);
+    assert!(t.has(|e| matches!(e, Event::GraceEnded { .. })));
+    // Far-only for much longer than the window: P2 goes on, no recovery.
+    for t in s.run(3 * ticks(s.p().recovery.grace_s), far(-0.1)) {
+        assert_eq!(t.behaviour(), Behaviour::FollowFar);
+        assert!(t.events.is_empty(), "{t:?}");
+    }
+}
+
+#[test]
+fn absence_for_the_grace_window_declares_loss_and_starts_stage1() {
+    let mut s = Script::load("paper");
+    s.pose = Pose2::new(0.4, -0.2, 0.3);
+    let crumbs_before = s.map.len();
+    // follow_then_lose asserts LineLost + Stage1Started at k0 + ticks(grace_s).
+    let l = s.follow_then_lose(0.2);
+    let g = ticks(s.p().recovery.grace_s);
+    let k0 = l - g;
+    for t in &s.log[k0..l] {
+        assert_eq!(t.behaviour(), Behaviour::Grace, "{t:?}");
+        assert!(!t.has(|e| matches!(e, Event::LineLost { .. })));
+    }
+    assert!(s.log[k0].has(|e| matches!(e, Event::GraceStarted { .. })));
+    let lost_ev = s.log[l]
+        .events
+        .iter()
+        .find(|e| matches!(e, Event::LineLost { .. }))
+        .unwrap()
+        .clone();
+    let Event::LineLost { t_s, pose } = lost_ev else {
+        unreachable!()
+    };
+    assert!((t_s - stamp(l).as_secs()).abs() < 1e-9);
+    assert_eq!(pose, s.pose);
+    assert_eq!(s.d.recovery_start(), Some(stamp(l)));
+    assert_eq!(s.d.mode(stamp(l + 1)), TrackerMode::Recovery);
+    // The paper profile pushes the VO pose at loss (Algorithm "recovery", line 3).
+    assert!(s.p().recovery.push_pose_on_loss);
+    assert_eq!(s.map.len(), crumbs_before + 1);
+    assert_eq!(s.map.last(), Some(&s.pose));
+}
+
+#[test]
+fn tuned_does_not_push_the_loss_pose() {
+    let mut s = Script::load("tuned");
+    s.follow_then_lose(0.0);
+    assert!(s.map.is_empty());
+}
+
+// =====================================================================================
+// Stage 1: spin direction, candidate slowing, confirmation, timeout
+// =====================================================================================
+
+#[test]
+fn stage1_spins_toward_the_side_the_line_was_last_seen() {
+    for (e, clockwise) in [(0.3, true), (-0.3, false)] {
+        let mut s = Script::load("paper");
+        let l = s.follow_then_lose(e);
+        assert!(s.log[l].has(|ev| matches!(
+            ev,
+            Event::Stage1Started { clockwise: c, .. } if *c == clockwise
+        )));
+        let frac = s.p().recovery.spin_fraction;
+        // Counter-clockwise (left) is the right wheel forward.
+        let want = if clockwise { -frac } else { frac };
+        for t in s.run(10, lost()) {
+            assert_eq!(t.behaviour(), Behaviour::Spin);
+            assert!((spin_rate(t.command()) - want).abs() < 1e-12, "{t:?}");
+        }
+    }
+}
+
+#[test]
+fn a_candidate_slows_the_spin() {
+    let mut s = Script::load("paper");
+    s.follow_then_lose(-0.2);
+    let r = s.p().recovery.clone();
+    assert!(r.hold_on_candidate && r.candidate_spin_fraction < r.spin_fraction);
+    let t = s.tick(lost());
+    assert!((spin_rate(t.command()) - r.spin_fraction).abs() < 1e-12);
+    let t = s.tick(candidate());
+    assert_eq!(t.behaviour(), Behaviour::Spin);
+    assert!((spin_rate(t.command()) - r.candidate_spin_fraction).abs() < 1e-12);
+    // A visible blob too small to be a candidate does not slow the spin.
+    let t = s.tick(seen());
+    assert!((spin_rate(t.command()) - r.spin_fraction).abs() < 1e-12);
+}
+
+#[test]
+fn n_confirm_consecutive_frames_reacquire_and_the_robot_holds_while_confirming() {
+    let mut s = Script::load("paper");
+    let n = s.p().recovery.n_confirm as usize;
+    assert!(n >= 2);
+    s.follow_then_lose(0.1);
+    s.run(5, lost());
+    let c0 = s.next;
+    for t in s.run(n - 1, confirming()) {
+        assert_eq!(t.behaviour(), Behaviour::Confirming, "{t:?}");
+        assert_eq!(t.command(), WheelCommand::STOP);
+        assert!(t.events.is_empty());
+    }
+    let t = s.tick(confirming());
+    assert_eq!(t.k, c0 + n - 1);
+    assert!(t.has(|e| matches!(
+        e,
+        Event::Reacquired {
+            cycle: 0,
+            stage: 1,
+            ..
+        }
+    )));
+    assert_eq!(t.behaviour(), Behaviour::Stabilize);
+    assert_eq!(t.command(), WheelCommand::STOP);
+}
+
+#[test]
+fn a_failing_frame_resets_the_confirmation_count() {
+    let mut s = Script::load("paper");
+    let n = s.p().recovery.n_confirm as usize;
+    s.follow_then_lose(0.1);
+    // n - 1 confirming, one visible but failing frame, n - 1 confirming: no reacquisition.
+    for failing in [seen(), candidate(), lost(), far(0.0)] {
+        s.run(n - 1, confirming());
+        let t = s.tick(failing);
+        assert_eq!(t.behaviour(), Behaviour::Spin, "the spin resumes: {t:?}");
+    }
+    s.run(n - 1, confirming());
+    assert_eq!(s.count(|e| matches!(e, Event::Reacquired { .. })), 0);
+    // The n-th consecutive one confirms.
+    let t = s.tick(confirming());
+    assert!(t.has(|e| matches!(e, Event::Reacquired { .. })));
+}
+
+#[test]
+fn stage1_times_out_after_spin_max_of_spinning() {
+    let mut s = Script::load("paper");
+    let l = s.follow_then_lose(0.1);
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    let t = s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage1Timeout { .. }));
+    assert_eq!(t.k, l + t1);
+    assert!(t.has(|e| matches!(e, Event::Stage1Timeout { cycle: 0, .. })));
+    for t in &s.log[l..l + t1] {
+        assert_eq!(t.behaviour(), Behaviour::Spin);
+    }
+    // Without a crumb farther than 0.10 m (the loss pose is where the robot stands),
+    // Stage 2 is skipped and Stage 1 starts again with the next cycle.
+    assert!(t.has(|e| matches!(e, Event::Stage2NoTarget { cycle: 0, .. })));
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 1, .. })));
+}
+
+#[test]
+fn ticks_spent_holding_for_a_confirmation_do_not_count_against_t_spin() {
+    let mut s = Script::load("paper");
+    let n = s.p().recovery.n_confirm as usize;
+    let l = s.follow_then_lose(0.1);
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    s.run(10, lost());
+    // Two broken confirmations: n - 1 holding ticks each (the breaking frame spins).
+    s.run(n - 1, confirming());
+    s.run(5, candidate());
+    s.run(n - 1, confirming());
+    let held = 2 * (n - 1);
+    let t = s.run_until(lost(), t1 + held + 1, |e| {
+        matches!(e, Event::Stage1Timeout { .. })
+    });
+    assert_eq!(t.k, l + t1 + held);
+}
+
+// =====================================================================================
+// Stage 2 and the cycle budget
+// =====================================================================================
+
+/// Crumbs around the origin: one within the 0.10 m minimum, three beyond it.
+fn crumbs() -> Vec<Pose2> {
+    vec![
+        Pose2::new(0.08, 0.0, 0.0),
+        Pose2::new(0.6, 0.1, 0.0),
+        Pose2::new(-0.25, 0.05, 0.0),
+        Pose2::new(1.0, -1.0, 0.0),
+    ]
+}
+
+fn with_crumbs(name: &str) -> Script {
+    let mut s = Script::load(name);
+    for c in crumbs() {
+        s.map.push(c);
+    }
+    s
+}
+
+#[test]
+fn stage1_timeout_starts_stage2_toward_the_nearest_crumb_beyond_the_minimum() {
+    let mut s = with_crumbs("paper");
+    let l = s.follow_then_lose(0.1);
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    let min_m = s.p().recovery.crumb_min_distance_m;
+    let want = expected_target(&crumbs(), &s.pose, min_m);
+    let t = s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage1Timeout { .. }));
+    assert_eq!(t.k, l + t1);
+    let started = t
+        .events
+        .iter()
+        .find_map(|e| match e {
+            Event::Stage2Started {
+                cycle,
+                target,
+                distance_m,
+                ..
+            } => Some((*cycle, *target, *distance_m)),
+            _ => None,
+        })
+        .expect("Stage2Started on the timeout tick");
+    assert_eq!(started.0, 0);
+    assert_eq!(started.1, want);
+    assert!((started.2 - want.distance_to(&s.pose)).abs() < 1e-12);
+    assert_eq!(t.behaviour(), Behaviour::Navigate);
+    // The target is behind-left of the robot (facing +x): angle first, a left turn.
+    let c = t.command();
+    assert!(c.right > 0.0 && c.left < 0.0, "{c:?}");
+}
+
+#[test]
+fn stage2_arrives_when_the_vo_pose_reaches_the_crumb() {
+    let mut s = with_crumbs("paper");
+    s.follow_then_lose(0.1);
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    let arrive = s.p().recovery.arrive_m;
+    let target = expected_target(&crumbs(), &s.pose, s.p().recovery.crumb_min_distance_m);
+    s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage2Started { .. }));
+    // Turned toward the crumb and half-way there: still navigating, driving forward.
+    let bearing = (target.y - s.pose.y).atan2(target.x - s.pose.x);
+    s.pose = Pose2::new(target.x / 2.0, target.y / 2.0, bearing);
+    for t in s.run(5, lost()) {
+        assert_eq!(t.behaviour(), Behaviour::Navigate);
+        assert!(t.command().left > 0.0 && t.command().right > 0.0);
+        assert!(t.events.is_empty());
+    }
+    // Within arrive_m: arrived, and (paper: no alignment) Stage 1 again, next cycle.
+    s.pose = Pose2::new(target.x + 0.5 * arrive, target.y, bearing);
+    let t = s.tick(lost());
+    assert!(t.has(|e| matches!(e, Event::Stage2Arrived { cycle: 0, .. })));
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 1, .. })));
+    assert_eq!(t.behaviour(), Behaviour::Spin);
+}
+
+#[test]
+fn stage2_times_out_after_t_step() {
+    let mut s = with_crumbs("paper");
+    s.follow_then_lose(0.1);
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    let t2 = ticks(s.p().recovery.step_timeout_s);
+    let st = s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage2Started { .. }));
+    // The robot never gets there (its pose does not change).
+    let t = s.run_until(lost(), t2 + 1, |e| matches!(e, Event::Stage2Timeout { .. }));
+    assert_eq!(t.k, st.k + t2);
+    assert!(t.has(|e| matches!(e, Event::Stage2Timeout { cycle: 0, .. })));
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 1, .. })));
+    for t in &s.log[st.k..t.k] {
+        assert_eq!(t.behaviour(), Behaviour::Navigate);
+    }
+}
+
+#[test]
+fn the_paper_ignores_confirmations_while_navigating_and_tuned_counts_them() {
+    // paper: drive on, no reacquisition before arrival.
+    let mut s = with_crumbs("paper");
+    s.follow_then_lose(0.1);
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage2Started { .. }));
+    let n = s.p().recovery.n_confirm as usize;
+    for t in s.run(3 * n, confirming()) {
+        assert_eq!(t.behaviour(), Behaviour::Navigate);
+        assert!(t.events.is_empty());
+    }
+    // tuned: hold while confirming, then reacquire in Stage 2.
+    let mut s = with_crumbs("tuned");
+    s.follow_then_lose(0.1);
+    s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage2Started { .. }));
+    for t in s.run(n - 1, confirming()) {
+        assert_eq!(t.behaviour(), Behaviour::Confirming);
+        assert_eq!(t.command(), WheelCommand::STOP);
+    }
+    let t = s.tick(confirming());
+    assert!(t.has(|e| matches!(
+        e,
+        Event::Reacquired {
+            cycle: 0,
+            stage: 2,
+            ..
+        }
+    )));
+}
+
+#[test]
+fn tuned_turns_to_the_crumb_heading_on_arrival() {
+    let mut s = with_crumbs("tuned");
+    s.follow_then_lose(0.1);
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage2Started { .. }));
+    let target = expected_target(&crumbs(), &s.pose, s.p().recovery.crumb_min_distance_m);
+    // Arrive facing 90 deg off the crumb's heading.
+    s.pose = Pose2::new(target.x, target.y, target.theta + PI / 2.0);
+    let t = s.tick(lost());
+    assert!(t.has(|e| matches!(e, Event::Stage2Arrived { .. })));
+    assert_eq!(t.behaviour(), Behaviour::AlignCrumb);
+    // Turning right toward the heading.
+    let t = s.tick(lost());
+    assert_eq!(t.behaviour(), Behaviour::AlignCrumb);
+    assert!(spin_rate(t.command()) < 0.0);
+    // Facing it: Stage 1 of the next cycle.
+    s.pose.theta = target.theta;
+    let t = s.tick(lost());
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 1, .. })));
+}
+
+#[test]
+fn n_max_failed_cycles_exhaust_the_budget_and_stop_for_good() {
+    let mut s = with_crumbs("paper");
+    let r = s.p().recovery.clone();
+    let (t1, t2, n_max) = (
+        ticks(r.spin_max_s),
+        ticks(r.step_timeout_s),
+        r.n_max as usize,
+    );
+    let l = s.follow_then_lose(0.1);
+    let expected = l + n_max * t1 + (n_max - 1) * t2;
+    let t = s.run_until(lost(), expected - l + 1, |e| {
+        matches!(e, Event::RecoveryFailed { .. })
+    });
+    assert_eq!(t.k, expected);
+    assert!(t.has(|e| matches!(
+        e,
+        Event::RecoveryFailed {
+            reason: FailReason::BudgetExhausted,
+            ..
+        }
+    )));
+    assert_eq!(t.behaviour(), Behaviour::Failed);
+    assert_eq!(t.command(), WheelCommand::STOP);
+    assert_eq!(s.count(|e| matches!(e, Event::Stage1Timeout { .. })), n_max);
+    assert_eq!(
+        s.count(|e| matches!(e, Event::Stage2Started { .. })),
+        n_max - 1
+    );
+    assert_eq!(
+        s.count(|e| matches!(e, Event::Stage2Timeout { .. })),
+        n_max - 1
+    );
+    for c in 0..n_max as u32 {
+        assert_eq!(
+            s.count(|e| matches!(e, Event::Stage1Started { cycle, .. } if *cycle == c)),
+            1,
+            "cycle {c}"
+        );
+    }
+    assert_phase_failed_forever(&mut s);
+}
+
+#[test]
+fn without_crumbs_stage2_is_skipped_and_the_budget_still_ends_the_search() {
+    let mut s = Script::load("paper");
+    let r = s.p().recovery.clone();
+    let (t1, n_max) = (ticks(r.spin_max_s), r.n_max as usize);
+    let l = s.follow_then_lose(0.1);
+    let t = s.run_until(lost(), n_max * t1 + 1, |e| {
+        matches!(e, Event::RecoveryFailed { .. })
+    });
+    assert_eq!(t.k, l + n_max * t1);
+    assert_eq!(
+        s.count(|e| matches!(e, Event::Stage2NoTarget { .. })),
+        n_max - 1
+    );
+    assert_eq!(s.count(|e| matches!(e, Event::Stage2Started { .. })), 0);
+    assert_phase_failed_forever(&mut s);
+}
+
+/// After a failure: STOP for good, whatever the cues, and no more events.
+fn assert_phase_failed_forever(s: &mut Script) {
+    assert_eq!(s.d.phase(), Phase::Failed);
+    let cues = [confirming(), line(0.5), lost(), candidate(), far(0.1)];
+    for i in 0..200 {
+        s.threat = if i % 3 == 0 { Some(0.3) } else { None };
+        s.pose = Pose2::new(0.01 * i as f64, 0.0, 0.0);
+        let t = s.tick(cues[i % cues.len()]);
+        assert_eq!(t.behaviour(), Behaviour::Failed, "{t:?}");
+        assert_eq!(t.command(), WheelCommand::STOP);
+        assert!(t.events.is_empty(), "{t:?}");
+    }
+    assert_eq!(s.d.phase(), Phase::Failed);
+}
+
+// =====================================================================================
+// Stabilisation
+// =====================================================================================
+
+/// Loses the line and reacquires it in Stage 1; the tick of `Reacquired`.
+fn reacquire(s: &mut Script) -> usize {
+    s.follow_then_lose(0.1);
+    s.run(5, lost());
+    let n = s.p().recovery.n_confirm as usize;
+    let t = s.run_until(confirming(), n, |e| matches!(e, Event::Reacquired { .. }));
+    t.k
+}
+
+#[test]
+fn reacquisition_holds_still_then_recovers_with_relaxed_thresholds() {
+    let mut s = Script::load("paper");
+    let r = s.p().recovery.clone();
+    let (hold, relax) = (ticks(r.stabilize_s), ticks(r.post_relax_s));
+    assert!(hold > 0 && relax > 0);
+    let rk = reacquire(&mut s);
+    for t in s.run(hold - 1, line(0.1)) {
+        assert_eq!(t.behaviour(), Behaviour::Stabilize, "{t:?}");
+        assert_eq!(t.command(), WheelCommand::STOP);
+        assert!(t.events.is_empty());
+        assert_eq!(s.d.mode(stamp(t.k + 1)), TrackerMode::Recovery);
+    }
+    let t = s.tick(line(0.1));
+    assert_eq!(t.k, rk + hold);
+    assert!(t.has(|e| matches!(e, Event::Recovered { .. })));
+    assert_eq!(t.behaviour(), Behaviour::Follow);
+    assert_ne!(t.command(), WheelCommand::STOP);
+    assert_eq!(s.d.phase(), Phase::Following);
+    assert_eq!(s.d.recovery_start(), None);
+    // PostRecoveryRelaxed for post_relax_s from the Recovered tick, then Normal.
+    let rec = t.k;
+    for k in rec..rec + relax {
+        assert_eq!(
+            s.d.mode(stamp(k)),
+            TrackerMode::PostRecoveryRelaxed,
+            "k {k}"
+        );
+    }
+    assert_eq!(s.d.mode(stamp(rec + relax)), TrackerMode::Normal);
+    for t in s.run(relax + 5, line(0.0)) {
+        assert_eq!(t.behaviour(), Behaviour::Follow);
+        assert!(t.events.is_empty());
+    }
+    assert_eq!(s.d.mode(stamp(s.next)), TrackerMode::Normal);
+    // A new loss goes through the grace window again.
+    s.follow_then_lose(0.1);
+}
+
+#[test]
+fn the_hold_ignores_the_line_until_it_ends() {
+    // A line that flickers during the hold does not end it early.
+    let mut s = Script::load("paper");
+    let hold = ticks(s.p().recovery.stabilize_s);
+    let rk = reacquire(&mut s);
+    for i in 0..hold - 1 {
+        let t = s.tick(if i % 2 == 0 { lost() } else { line(0.3) });
+        assert_eq!(t.behaviour(), Behaviour::Stabilize);
+        assert!(t.events.is_empty());
+    }
+    let t = s.tick(line(0.0));
+    assert_eq!(t.k, rk + hold);
+    assert!(t.has(|e| matches!(e, Event::Recovered { .. })));
+}
+
+#[test]
+fn a_line_gone_at_the_end_of_the_hold_is_stabilize_lost_and_the_search_goes_on() {
+    let mut s = Script::load("paper");
+    let hold = ticks(s.p().recovery.stabilize_s);
+    let rk = reacquire(&mut s);
+    s.run(hold - 1, line(0.0));
+    let t = s.tick(lost());
+    assert_eq!(t.k, rk + hold);
+    assert!(t.has(|e| matches!(e, Event::StabilizeLost { .. })));
+    assert!(!t.has(|e| matches!(e, Event::Recovered { .. })));
+    // The search continues with a later cycle (the implementation counts the failed
+    // hold as an attempt; see the report).
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle, .. } if *cycle >= 1)));
+    assert_eq!(t.behaviour(), Behaviour::Spin);
+    assert_ne!(s.d.phase(), Phase::Following);
+    assert_eq!(s.d.mode(stamp(s.next)), TrackerMode::Recovery);
+}
+
+/// Algorithm "recovery": when Stabilize fails, the procedure falls through to the
+/// budget check and then NavigateToNearest (Stage 2); `after_failed_attempt`'s doc
+/// says it handles "a stabilisation that lost the line". `stabilize()` instead starts
+/// Stage 1 directly, so a failed hold never navigates to a breadcrumb.
+#[test]
+
+fn a_failed_hold_with_crumbs_goes_to_stage2_as_in_the_algorithm() {
+    let mut s = with_crumbs("paper");
+    let hold = ticks(s.p().recovery.stabilize_s);
+    reacquire(&mut s);
+    s.run(hold - 1, line(0.0));
+    let t = s.tick(lost());
+    assert!(t.has(|e| matches!(e, Event::StabilizeLost { .. })));
+    assert!(
+        t.has(|e| matches!(e, Event::Stage2Started { .. })),
+        "events {:?}",
+        t.events
+    );
+}
+
+// =====================================================================================
+// P1 over P2 and P3
+// =====================================================================================
+
+#[test]
+fn a_threat_within_d_warn_overrides_following() {
+    let mut s = Script::load("paper");
+    let (a, lf) = (s.p().avoidance.clone(), s.p().line_following.clone());
+    s.run(20, line(0.0));
+    // Just beyond d_warn: nothing.
+    s.threat = Some(a.d_warn_m + 0.01);
+    let t = s.tick(line(0.0));
+    assert_eq!(t.behaviour(), Behaviour::Follow);
+    assert!(t.events.is_empty());
+    // At d_warn: warn, slowed, steering toward the wider gap.
+    s.threat = Some(a.d_warn_m);
+    s.gap = Some(Side::Left);
+    let t = s.tick(line(0.0));
+    assert_eq!(t.behaviour(), Behaviour::AvoidWarn);
+    assert!(t.has(|e| matches!(e, Event::AvoidStarted { pivot: false, .. })));
+    let c = t.command();
+    assert!(((c.left + c.right) / 2.0 - lf.v_base * a.warn_speed_scale).abs() < 1e-12);
+    assert!(c.right > c.left, "toward the left gap: {c:?}");
+    assert!(!s.d.following(), "no breadcrumbs while avoiding");
+    s.gap = Some(Side::Right);
+    let c = s.tick(line(0.0)).command();
+    assert!(c.left > c.right, "toward the right gap: {c:?}");
+}
+
+#[test]
+fn a_threat_overrides_recovery_and_freezes_the_spin_timer() {
+    let mut s = Script::load("paper");
+    let a = s.p().avoidance.clone();
+    let (t1, rel) = (ticks(s.p().recovery.spin_max_s), ticks(a.release_s));
+    let l = s.follow_then_lose(0.1);
+    s.run(10, lost());
+    s.threat = Some((a.d_near_m + a.d_warn_m) / 2.0);
+    let threat_ticks = 15;
+    for (i, t) in s.run(threat_ticks, lost()).into_iter().enumerate() {
+        assert_eq!(t.behaviour(), Behaviour::AvoidWarn, "{t:?}");
+        assert_eq!(
+            t.has(|e| matches!(e, Event::AvoidStarted { .. })),
+            i == 0,
+            "{t:?}"
+        );
+    }
+    // Clear: avoidance lasts release_s more, then Stage 1 resumes where it was.
+    s.threat = None;
+    for t in s.run(rel, lost()) {
+        assert_eq!(t.behaviour(), Behaviour::AvoidWarn);
+    }
+    let t = s.tick(lost());
+    assert!(t.has(|e| matches!(e, Event::AvoidEnded { .. })));
+    assert_eq!(t.behaviour(), Behaviour::Spin);
+    let timeout = s.run_until(lost(), t1, |e| matches!(e, Event::Stage1Timeout { .. }));
+    assert_eq!(timeout.k, l + t1 + threat_ticks + rel);
+    // Nothing but avoidance events happened while avoiding.
+    let avoiding = &s.log[l + 11..l + 11 + threat_ticks + rel];
+    assert!(avoiding.iter().all(|t| t
+        .events
+        .iter()
+        .all(|e| matches!(e, Event::AvoidStarted { .. }))));
+}
+
+#[test]
+fn recovery_waits_for_avoidance_to_end() {
+    // The line goes while an obstacle is in the way: no recovery until P1 lets go,
+    // then loss is declared at once (the grace window ran during the avoidance).
+    let mut s = Script::load("paper");
+    let a = s.p().avoidance.clone();
+    let g = ticks(s.p().recovery.grace_s);
+    let rel = ticks(a.release_s);
+    s.run(20, line(0.0));
+    s.threat = Some(a.d_warn_m - 0.1);
+    for t in s.run(g + 10, lost()) {
+        assert_eq!(t.behaviour(), Behaviour::AvoidWarn);
+        assert!(!t.has(|e| matches!(e, Event::LineLost { .. })));
+    }
+    s.threat = None;
+    s.run(rel, lost());
+    let t = s.tick(lost());
+    assert!(t.has(|e| matches!(e, Event::AvoidEnded { .. })));
+    assert!(t.has(|e| matches!(e, Event::LineLost { .. })));
+    assert_eq!(t.behaviour(), Behaviour::Spin);
+}
+
+#[test]
+fn a_near_threat_pivots_for_at_most_pivot_max() {
+    let mut s = Script::load("paper");
+    let a = s.p().avoidance.clone();
+    s.run(20, line(0.0));
+    s.threat = Some(a.d_near_m - 0.25);
+    s.gap = Some(Side::Right);
+    let a0 = s.next;
+    let t = s.tick(line(0.0));
+    assert_eq!(t.behaviour(), Behaviour::AvoidPivot);
+    assert!(t.has(|e| matches!(e, Event::AvoidStarted { pivot: true, .. })));
+    // Pivot in place toward the right gap.
+    assert!((spin_rate(t.command()) + a.pivot_turn).abs() < 1e-12);
+    // The obstacle stays: the pivot is cut at the hard timeout.
+    let max = ticks(a.pivot_max_s);
+    s.run(max + 5, line(0.0));
+    let run = &s.log[a0..];
+    assert_eq!(longest_run(run, Behaviour::AvoidPivot), max);
+    assert_eq!(run[max].behaviour(), Behaviour::AvoidWarn);
+    // No new pivot during the cooldown.
+    let cool = ticks(a.pivot_cooldown_s);
+    s.run(cool, line(0.0));
+    for t in &s.log[a0 + max..a0 + max + cool] {
+        assert_eq!(t.behaviour(), Behaviour::AvoidWarn, "{t:?}");
+    }
+}
+
+#[test]
+fn a_pivot_ends_at_pivot_min_once_the_threat_is_no_longer_near() {
+    let mut s = Script::load("paper");
+    let a = s.p().avoidance.clone();
+    s.run(20, line(0.0));
+    s.threat = Some(a.d_near_m - 0.1);
+    let a0 = s.next;
+    s.tick(line(0.0));
+    // Now in the warn zone: the pivot is held exactly pivot_min_s, then warn.
+    s.threat = Some((a.d_near_m + a.d_warn_m) / 2.0);
+    let min = ticks(a.pivot_min_s);
+    s.run(min + 5, line(0.0));
+    let run = &s.log[a0..];
+    assert_eq!(longest_run(run, Behaviour::AvoidPivot), min);
+    assert_eq!(run[min].behaviour(), Behaviour::AvoidWarn);
+}
+
+/// Paper, P1: "If d <= d_near, it carries out an immediate bounded pivot (hold
+/// 1.0-3.0 s)". When the obstacle leaves the view at once (the usual case: the pivot
+/// turns the camera away from it) the release check (clearance above resume for
+/// release_s, 0.3 s) ends the avoidance before the pivot's minimum hold.
+#[test]
+
+fn a_pivot_is_held_for_pivot_min_even_if_the_obstacle_leaves_the_view() {
+    let mut s = Script::load("paper");
+    let a = s.p().avoidance.clone();
+    s.run(20, line(0.0));
+    s.threat = Some(a.d_near_m - 0.1);
+    let a0 = s.next;
+    s.tick(line(0.0));
+    s.threat = None;
+    let min = ticks(a.pivot_min_s);
+    s.run(min + ticks(a.release_s) + 5, line(0.0));
+    let run = &s.log[a0..];
+    assert!(
+        longest_run(run, Behaviour::AvoidPivot) >= min,
+        "pivot held {} ticks, pivot_min_s is {min} ticks; behaviours {:?}",
+        longest_run(run, Behaviour::AvoidPivot),
+        run.iter().map(|t| t.behaviour()).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        s.first(a0, |e| matches!(e, Event::AvoidEnded { .. }))
+            .map(|k| k >= a0 + min),
+        Some(true)
+    );
+}
+
+#[test]
+fn avoidance_ends_only_after_the_clearance_stays_above_resume_for_release_s() {
+    let mut s = Script::load("paper");
+    let a = s.p().avoidance.clone();
+    let rel = ticks(a.release_s);
+    assert!(rel >= 2);
+    s.run(20, line(0.0));
+    s.threat = Some((a.d_near_m + a.d_warn_m) / 2.0);
+    s.run(5, line(0.0));
+    // Between d_warn and the resume clearance: still avoiding (hysteresis).
+    s.threat = Some((a.d_warn_m + a.resume_clearance_m) / 2.0);
+    for t in s.run(3 * rel, line(0.0)) {
+        assert_eq!(t.behaviour(), Behaviour::AvoidWarn);
+    }
+    // Clear for release_s - one tick, then a one-frame flicker: the clock restarts.
+    s.threat = Some(a.resume_clearance_m + 0.2);
+    s.run(rel, line(0.0));
+    s.threat = Some(a.d_warn_m - 0.05);
+    s.tick(line(0.0));
+    assert_eq!(s.count(|e| matches!(e, Event::AvoidEnded { .. })), 0);
+    // Clear (no obstacle at all) from tick c: AvoidEnded at c + ticks(release_s).
+    s.threat = None;
+    let c = s.next;
+    let t = s.run_until(line(0.1), rel + 1, |e| {
+        matches!(e, Event::AvoidEnded { .. })
+    });
+    assert_eq!(t.k, c + rel);
+    assert_eq!(t.behaviour(), Behaviour::Follow);
+    for t in &s.log[c..c + rel] {
+        assert_eq!(t.behaviour(), Behaviour::AvoidWarn);
+    }
+    assert!(s.d.following());
+}
+
+// =====================================================================================
+// naive and tuned
+// =====================================================================================
+
+#[test]
+fn naive_spins_until_the_line_shows_with_no_stage2_and_no_budget() {
+    let mut s = with_crumbs("naive");
+    let r = s.p().recovery.clone();
+    assert_eq!(r.n_confirm, 1);
+    let l = s.follow_then_lose(0.3);
+    assert!(s.log[l].has(|e| matches!(
+        e,
+        Event::Stage1Started {
+            clockwise: true,
+            ..
+        }
+    )));
+    // Ten times T_spin with the crumbs at hand: just the spin, at the full rate (no
+    // slowing for candidates).
+    let n = 10 * ticks(r.spin_max_s);
+    let cues = [lost(), candidate(), lost(), far(0.2)];
+    for i in 0..n {
+        let t = s.tick(cues[i % cues.len()]);
+        assert_eq!(t.behaviour(), Behaviour::Spin, "{t:?}");
+        assert!((spin_rate(t.command()) + r.spin_fraction).abs() < 1e-12);
+        assert!(t.events.is_empty(), "{t:?}");
+    }
+    // The first frame that shows the line reacquires it.
+    let t = s.tick(confirming());
+    assert!(t.has(|e| matches!(e, Event::Reacquired { cycle: 0, .. })));
+    let t = s.run_until(line(0.0), ticks(r.stabilize_s).max(1), |e| {
+        matches!(e, Event::Recovered { .. })
+    });
+    assert_eq!(t.behaviour(), Behaviour::Follow);
+    assert_eq!(s.count(|e| matches!(e, Event::Stage2Started { .. })), 0);
+    assert_eq!(s.count(|e| matches!(e, Event::Stage1Timeout { .. })), 0);
+    assert_eq!(s.map.len(), crumbs().len(), "naive pushes no loss pose");
+}
+
+/// naive.toml: "no budget (the episode's 30 s timeout ends a hopeless search)". A line
+/// that shows for one frame and is gone the next ends the (zero-length) hold with
+/// StabilizeLost, and `stabilize()` counts that against n_max whatever the strategy:
+/// after n_max such flickers the naive baseline reports RecoveryFailed.
+#[test]
+
+fn naive_has_no_budget_even_when_the_line_flickers() {
+    let mut s = Script::load("naive");
+    s.follow_then_lose(0.3);
+    let n_max = s.p().recovery.n_max as usize;
+    for _ in 0..2 * n_max {
+        s.tick(confirming());
+        s.run(3, lost());
+    }
+    assert_eq!(
+        s.count(|e| matches!(e, Event::RecoveryFailed { .. })),
+        0,
+        "events: {:?}",
+        s.log
+            .iter()
+            .flat_map(|t| t.events.clone())
+            .collect::<Vec<_>>()
+    );
+    assert_ne!(s.d.phase(), Phase::Failed);
+}
+
+#[test]
+fn tuned_refuses_confirmations_facing_back_along_the_line() {
+    let heading = 0.3;
+    let mut s = Script::load("tuned");
+    let r = s.p().recovery.clone();
+    assert!(r.reject_reversed);
+    let n = r.n_confirm as usize;
+    s.pose = Pose2::new(0.0, 0.0, heading);
+    s.follow_then_lose(0.1);
+    // Turned 180 deg: confirming frames count for nothing, and the spin does not even
+    // slow for them.
+    s.pose.theta = wrap_angle(heading + PI);
+    for t in s.run(3 * n, confirming()) {
+        assert_eq!(t.behaviour(), Behaviour::Spin, "{t:?}");
+        assert!((spin_rate(t.command()).abs() - r.spin_fraction).abs() < 1e-12);
+        assert!(t.events.is_empty());
+    }
+    // Just past the reversal limit: still refused.
+    s.pose.theta = wrap_angle(heading - (r.reversal_limit_deg + 2.0).to_radians());
+    for t in s.run(3 * n, confirming()) {
+        assert_eq!(t.behaviour(), Behaviour::Spin, "{t:?}");
+    }
+    // Within the limit (a sharp corner's outgoing branch): accepted.
+    s.pose.theta = wrap_angle(heading + (r.reversal_limit_deg - 2.0).to_radians());
+    let t = s.run_until(confirming(), n, |e| matches!(e, Event::Reacquired { .. }));
+    assert!(t.has(|e| matches!(e, Event::Reacquired { stage: 1, .. })));
+
+    // The paper profile takes the reversed confirmation.
+    let mut s = Script::load("paper");
+    assert!(!s.p().recovery.reject_reversed);
+    s.pose = Pose2::new(0.0, 0.0, heading);
+    s.follow_then_lose(0.1);
+    s.pose.theta = wrap_angle(heading + PI);
+    let c0 = s.next;
+    let t = s.run_until(confirming(), n, |e| matches!(e, Event::Reacquired { .. }));
+    assert_eq!(t.k, c0 + n - 1);
+}
