@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod run_cmd;
 mod sim_cmd;
+mod vo_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -48,10 +49,41 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Visual odometry on image pairs.
+    #[command(subcommand)]
+    Vo(VoCmd),
+    /// Runs the visual odometry over a TUM RGB-D sequence: OUT/trajectory.txt (TUM) and
+    /// OUT/replay.json, with ATE (Umeyama SE(3), as evo computes it) and RPE per metre
+    /// when the sequence has groundtruth.txt.
+    Replay {
+        #[arg(long)]
+        tum: PathBuf,
+        /// five_point (the paper's) or rgbd (hansel's).
+        #[arg(long, default_value = "rgbd")]
+        method: String,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Prints every parameter of a controller profile as TOML.
     Params {
         #[arg(long, default_value = "tuned")]
         profile: String,
+    },
+}
+
+#[derive(Subcommand)]
+enum VoCmd {
+    /// Relative pose of two images (paper's front end, five-point, radtan
+    /// undistortion): JSON with the rotation angle, translation direction and inliers.
+    TwoView {
+        a: PathBuf,
+        b: PathBuf,
+        /// fx,fy,cx,cy in pixels.
+        #[arg(long)]
+        intrinsics: String,
+        /// k1,k2,p1,p2 (radial-tangential).
+        #[arg(long)]
+        distortion: Option<String>,
     },
 }
 
@@ -129,5 +161,12 @@ fn main() -> Result<()> {
             out: &out,
         }),
         Cmd::Params { profile } => run_cmd::params(&profile),
+        Cmd::Vo(VoCmd::TwoView {
+            a,
+            b,
+            intrinsics,
+            distortion,
+        }) => vo_cmd::two_view(&a, &b, &intrinsics, distortion.as_deref()),
+        Cmd::Replay { tum, method, out } => vo_cmd::replay(&tum, &method, &out),
     }
 }

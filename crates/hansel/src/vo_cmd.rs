@@ -1,0 +1,81 @@
+//! `hansel vo two-view` and `hansel replay`: the visual odometry on image pairs and on
+//! TUM RGB-D sequences.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use hansel_core::pngio;
+use hansel_core::tum::TumSequence;
+use hansel_core::Intrinsics;
+use hansel_odometry::{two_view_with, Distortion, GrayImage, VoMethod, VoParams};
+
+fn numbers(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what} {s:?}: expected {n} comma-separated numbers"))?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        bail!("{what} {s:?}: expected {n} finite numbers");
+    }
+    Ok(v)
+}
+
+pub fn method_params(method: &str) -> Result<VoParams> {
+    Ok(match method {
+        "five_point" => VoParams::five_point(),
+        "rgbd" => VoParams::rgbd(),
+        other => bail!("--method {other:?}: expected five_point or rgbd"),
+    })
+}
+
+fn gray(path: &Path) -> Result<GrayImage> {
+    let img = pngio::read_gray8(path)?;
+    GrayImage::new(img.width as usize, img.height as usize, img.data)
+        .with_context(|| format!("{}: empty image", path.display()))
+}
+
+pub fn two_view(a: &Path, b: &Path, intrinsics: &str, distortion: Option<&str>) -> Result<()> {
+    let ga = gray(a)?;
+    let gb = gray(b)?;
+    let k = numbers(intrinsics, 4, "--intrinsics")?;
+    let kk = Intrinsics {
+        width: ga.width as u32,
+        height: ga.height as u32,
+        fx: k[0],
+        fy: k[1],
+        cx: k[2],
+        cy: k[3],
+    };
+    kk.validate()?;
+    let dist = match distortion {
+        Some(d) => {
+            let v = numbers(d, 4, "--distortion")?;
+            Distortion::new(v[0], v[1], v[2], v[3])?
+        }
+        None => Distortion::default(),
+    };
+    let r = two_view_with(&ga, &gb, &kk, &dist, &VoParams::five_point())?;
+    println!("{}", serde_json::to_string_pretty(&r)?);
+    Ok(())
+}
+
+pub fn replay(dir: &Path, method: &str, out: &Path) -> Result<()> {
+    let seq = TumSequence::open(dir)?;
+    if seq.is_empty() {
+        bail!("{}: no associated RGB-D pairs", dir.display());
+    }
+    let params = method_params(method)?;
+    let report = hansel_odometry::replay(&seq, &params)?;
+    report.write(out)?;
+    let summary = serde_json::json!({
+        "method": match report.method { VoMethod::FivePoint => "five_point", VoMethod::Rgbd => "rgbd" },
+        "frames": report.frames, "updates": report.updates, "no_updates": report.no_updates,
+        "ate_m": report.ate_m, "rpe_per_m": report.rpe_per_m,
+        "final_position_error_m": report.final_position_error_m,
+        "path_length_gt_m": report.path_length_gt_m,
+        "trajectory": out.join("trajectory.txt"), "report": out.join("replay.json"),
+    });
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(())
+}
