@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod plot;
 mod run_cmd;
 mod sim_cmd;
 mod vo_cmd;
@@ -52,9 +53,9 @@ enum Cmd {
     /// Visual odometry on image pairs.
     #[command(subcommand)]
     Vo(VoCmd),
-    /// Runs the visual odometry over a TUM RGB-D sequence: OUT/trajectory.txt (TUM) and
-    /// OUT/replay.json, with ATE (Umeyama SE(3), as evo computes it) and RPE per metre
-    /// when the sequence has groundtruth.txt.
+    /// Runs the visual odometry over a TUM RGB-D sequence: OUT/trajectory.txt (TUM),
+    /// OUT/replay.json with ATE (Umeyama SE(3), as evo computes it) and RPE per metre
+    /// when the sequence has groundtruth.txt, and OUT/trajectory.svg (top-down plot).
     Replay {
         #[arg(long)]
         tum: PathBuf,

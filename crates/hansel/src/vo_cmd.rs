@@ -68,6 +68,7 @@ pub fn replay(dir: &Path, method: &str, out: &Path) -> Result<()> {
     let params = method_params(method)?;
     let report = hansel_odometry::replay(&seq, &params)?;
     report.write(out)?;
+    write_plot(&seq, &report, out)?;
     let summary = serde_json::json!({
         "method": match report.method { VoMethod::FivePoint => "five_point", VoMethod::Rgbd => "rgbd" },
         "frames": report.frames, "updates": report.updates, "no_updates": report.no_updates,
@@ -75,7 +76,68 @@ pub fn replay(dir: &Path, method: &str, out: &Path) -> Result<()> {
         "final_position_error_m": report.final_position_error_m,
         "path_length_gt_m": report.path_length_gt_m,
         "trajectory": out.join("trajectory.txt"), "report": out.join("replay.json"),
+        "plot": out.join("trajectory.svg"),
     });
     println!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(())
+}
+
+/// `OUT/trajectory.svg`: the estimate, aligned to the ground truth as for the ATE
+/// (Umeyama SE(3)), over the ground truth, top-down (x, y); without ground truth the
+/// estimate alone.
+fn write_plot(seq: &TumSequence, report: &hansel_odometry::ReplayReport, out: &Path) -> Result<()> {
+    use crate::plot::{paths_svg, Series};
+    use hansel_core::nalgebra::Vector3;
+    let est: Vec<Vector3<f64>> = report
+        .trajectory
+        .iter()
+        .map(|(_, p)| p.translation())
+        .collect();
+    let gt: Vec<Option<Vector3<f64>>> = seq
+        .entries
+        .iter()
+        .map(|e| e.groundtruth.map(|g| g.translation()))
+        .collect();
+    let mut series = Vec::new();
+    let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = est
+        .iter()
+        .zip(&gt)
+        .filter_map(|(e, g)| g.map(|g| (*e, g)))
+        .collect();
+    let (p, q): (Vec<_>, Vec<_>) = pairs.iter().copied().unzip();
+    match hansel_odometry::metrics::umeyama_se3(&p, &q) {
+        Some((r, t)) => {
+            series.push(Series {
+                name: "ground truth",
+                colour: "#1f3fbf",
+                points: q.iter().map(|v| [v.x, v.y]).collect(),
+            });
+            series.push(Series {
+                name: "VO (aligned)",
+                colour: "#e8761b",
+                points: p
+                    .iter()
+                    .map(|v| {
+                        let a = r * v + t;
+                        [a.x, a.y]
+                    })
+                    .collect(),
+            });
+        }
+        None => series.push(Series {
+            name: "VO (camera x, z)",
+            colour: "#e8761b",
+            points: est.iter().map(|v| [v.x, v.z]).collect(),
+        }),
+    }
+    let title = format!(
+        "{} ({:?}): {} frames",
+        seq.dir.display(),
+        report.method,
+        report.frames
+    );
+    let path = out.join("trajectory.svg");
+    std::fs::write(&path, paths_svg(&title, &series))
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
