@@ -298,10 +298,11 @@ impl VisualOdometry {
         0.5 * (self.k.fx + self.k.fy)
     }
 
-    /// The paper's path: five-point MSAC, recoverPose, depth scale (Eq. "depth scale":
-    /// s = median_i z_meas,i / z_tri,i over inliers with both depths positive).
-    /// With `check_spread`, the ratios must also agree (RGB-D method's fallback).
-    fn five_point(&mut self, check_spread: bool) -> std::result::Result<Motion, NoUpdateReason> {
+    /// Five-point MSAC over the current matches `x1`, `x2` (normalised coordinates),
+    /// with at least `min_inliers` inliers.
+    fn essential_msac(
+        &mut self,
+    ) -> std::result::Result<five_point::EssentialEstimate, NoUpdateReason> {
         let p = &self.params;
         let cfg = RansacConfig {
             threshold: p.ransac_threshold_px / self.focal(),
@@ -321,6 +322,14 @@ impl VisualOdometry {
         if est.inliers < self.params.min_inliers {
             return Err(NoUpdateReason::SolveFailed);
         }
+        Ok(est)
+    }
+
+    /// The paper's path: five-point MSAC, recoverPose, depth scale (Eq. "depth scale":
+    /// s = median_i z_meas,i / z_tri,i over inliers with both depths positive).
+    /// With `check_spread`, the ratios must also agree (RGB-D method's fallback).
+    fn five_point(&mut self, check_spread: bool) -> std::result::Result<Motion, NoUpdateReason> {
+        let est = self.essential_msac()?;
         self.scratch.clear();
         for i in 0..self.x1.len() {
             if !self.inlier[i] || self.z1[i] <= 0.0 {
@@ -482,24 +491,7 @@ impl VisualOdometry {
             self.x1.push(self.prev.norm[m.query as usize]);
             self.x2.push(self.cur.norm[m.train as usize]);
         }
-        let cfg = RansacConfig {
-            threshold: p.ransac_threshold_px / self.focal(),
-            confidence: p.ransac_confidence,
-            max_iters: p.ransac_max_iters,
-            refine: p.essential_refine,
-        };
-        let est = five_point::estimate(
-            &self.x1,
-            &self.x2,
-            &cfg,
-            &mut self.rng,
-            &mut self.lm,
-            &mut self.inlier,
-        )
-        .ok_or(NoUpdateReason::SolveFailed)?;
-        if est.inliers < p.min_inliers {
-            return Err(NoUpdateReason::SolveFailed);
-        }
+        let est = self.essential_msac()?;
         Ok(TwoViewMotion {
             r: est.r,
             t: est.t,
