@@ -7,9 +7,15 @@
 //! base colour x texture x light (+ the floor's specular highlight); the line's edges
 //! are anti-aliased analytically from the distance field and the pixel's footprint on
 //! the floor. Sensor noise is a pure function of (seed, stamp, row): each row draws
-//! from its own stream seeded by a hash of the three (see
-//! [`Renderer::render`], pass 3), so a frame is the same whatever renders it, in
-//! whatever order, row by row or all at once.
+//! from its own stream seeded by a hash of the three (eight xorshift64 lanes, one
+//! 64-bit word per pixel; see [`Renderer::render`], pass 3), so a frame is the same
+//! whatever renders it, in whatever order, row by row or all at once. Each word gives
+//! the pixel's four Gaussian draws (R, G, B colour noise, sigma 2 grey levels; depth
+//! noise, sigma 1.5 mm z^2) as four 12-bit indices into a table of 4096 standard
+//! normal quantiles (exact inverse CDF at the bin midpoints, rescaled to unit
+//! variance, tails at 3.67 sigma; built once in [`Renderer::new`]), and the 0.5 %
+//! dropout from its top 16 bits. Colour and depth are rounded to nearest (colour to
+//! a byte from the bits of a rounding sum, depth to units of 1/5000 m).
 //!
 //! Cost (the budget is 3 ms a frame on one core): rows are shaded in passes over
 //! plain per-row arrays that the compiler vectorises on baseline x86-64 and aarch64
@@ -23,7 +29,7 @@ use hansel_core::rng::splitmix64;
 use hansel_core::{Intrinsics, Pose3, RgbdFrame, Stamp, INVALID_DEPTH};
 
 use crate::scene::{Material, Prim, Scene, Solid, CONE_BAND};
-use crate::texture::{cell_hash, fast_floor, floor_f, floor_i, round_fi, Level};
+use crate::texture::{cell_hash, fast_floor, round_fi, Level};
 use crate::world::FloorMaterial;
 
 /// The depth and colour sensor model (PROTOCOL.md section 1).
@@ -109,6 +115,8 @@ pub struct Renderer {
     /// 0, 1, 2, ... as f32: the column of each pixel, for loops over plain slices.
     ufs: Vec<f32>,
     bufs: RowBufs,
+    /// [`GAUSS_N`] standard normal quantiles (see [`gauss_table`]).
+    gauss: Box<[f32; GAUSS_N]>,
 }
 
 /// Per-row scratch of the floor and sensor passes: one plain array per quantity, so
@@ -129,9 +137,12 @@ struct RowBufs {
     /// Diffuse light and highlight, from the light grid.
     light: Vec<f32>,
     spec: Vec<f32>,
-    /// The sensor noise's random words: three per pixel for colour (interleaved like
-    /// the row), then one per pixel for depth.
-    words: Vec<u32>,
+    /// The sensor noise's random words, one per pixel.
+    words: Vec<u64>,
+    /// Standard normal draws: three per pixel for colour (interleaved like the row),
+    /// one per pixel for depth (NaN where the pixel drops out).
+    cnoise: Vec<f32>,
+    znoise: Vec<f32>,
 }
 
 impl RowBufs {
@@ -144,7 +155,9 @@ impl RowBufs {
         self.cov.resize(w, 0.0);
         self.light.resize(w, 0.0);
         self.spec.resize(w, 0.0);
-        self.words.resize((4 * w).next_multiple_of(NOISE_LANES), 0);
+        self.words.resize(w.next_multiple_of(NOISE_LANES), 0);
+        self.cnoise.resize(3 * w, 0.0);
+        self.znoise.resize(w, 0.0);
     }
 }
 
@@ -290,6 +303,7 @@ impl Renderer {
             z_row: Vec::new(),
             ufs,
             bufs: RowBufs::default(),
+            gauss: gauss_table(),
         }
     }
 
@@ -362,6 +376,10 @@ impl Renderer {
         self.rgb_row.resize(3 * w, 0.0);
         self.z_row.resize(w, 0.0);
         self.bufs.resize(w);
+        if !noisy {
+            self.bufs.cnoise.fill(0.0);
+            self.bufs.znoise.fill(0.0);
+        }
 
         for v in 0..h {
             let base = row_base(v as f32);
@@ -494,43 +512,58 @@ impl Renderer {
             let out_z = &mut out.depth_m[pix_row..pix_row + w];
             let b = &mut self.bufs;
             // 3a: the row's random words, from a stream seeded by a hash of (seed,
-            // stamp, row): sixteen xorshift32 lanes (shifts and xors only, so it
-            // vectorises), four words per pixel (the buffer is a whole number of
-            // lane steps; the words past 4 w are not used).
+            // stamp, row): eight xorshift64 lanes (shifts and xors only, so it
+            // vectorises), one 64-bit word per pixel.
             if noisy {
                 let row_seed =
                     splitmix64(frame_seed ^ (v as u64).wrapping_mul(0xA24B_AED4_963E_E407));
-                let mut lanes = [0u32; NOISE_LANES];
+                let mut lanes = [0u64; NOISE_LANES];
                 for (l, s) in lanes.iter_mut().enumerate() {
-                    *s = (splitmix64(row_seed.wrapping_add(l as u64)) >> 32) as u32 | 1;
+                    *s = splitmix64(row_seed.wrapping_add(l as u64)) | 1;
                 }
                 for chunk in b.words.chunks_exact_mut(NOISE_LANES) {
                     for (x, o) in lanes.iter_mut().zip(chunk.iter_mut()) {
                         *x ^= *x << 13;
-                        *x ^= *x >> 17;
-                        *x ^= *x << 5;
+                        *x ^= *x >> 7;
+                        *x ^= *x << 17;
                         *o = *x;
                     }
                 }
+                // 3b: four table look-ups per word (R, G, B, depth: 12 bits each) and
+                // the dropout from its top 16 bits (scalar: the only gathers).
+                let g: &[f32; GAUSS_N] = &self.gauss;
+                const M: u64 = GAUSS_N as u64 - 1;
+                for ((&wd, cn), zg) in b.words[..w]
+                    .iter()
+                    .zip(b.cnoise.chunks_exact_mut(3))
+                    .zip(b.znoise.iter_mut())
+                {
+                    cn[0] = g[(wd & M) as usize];
+                    cn[1] = g[(wd >> 12 & M) as usize];
+                    cn[2] = g[(wd >> 24 & M) as usize];
+                    let gz = g[(wd >> 36 & M) as usize];
+                    *zg = if (wd >> 48) as u32 >= drop16 {
+                        gz
+                    } else {
+                        f32::NAN
+                    };
+                }
             }
-            let (cwords, zwords) = b.words[..4 * w].split_at(3 * w);
-            // 3b: colour, element by element: a draw per channel from its word's low
-            // 24 bits (vectorised).
+            // 3c: colour, element by element (vectorised): rounded to nearest and
+            // clamped to 0..=255 (NaN to 0); the byte is the low byte of the rounding
+            // sum's bits.
             let cs = if noisy_colour {
                 sensor.colour_sigma
             } else {
                 0.0
             };
-            let (cscale, cbias) = (cs * GAUSS_SCALE, 0.5 - cs * GAUSS_SCALE * GAUSS_MEAN);
-            for ((o8, &c), &wd) in out_rgb.iter_mut().zip(&self.rgb_row).zip(cwords) {
-                // Round half up, clamped to 0..=255 (NaN to 0), in f32 arithmetic only.
-                let y = c * 255.0 + (irwin_hall(wd) as f32 * cscale + cbias);
+            for ((o8, &c), &n) in out_rgb.iter_mut().zip(&self.rgb_row).zip(&b.cnoise) {
+                let y = c * 255.0 + n * cs;
                 let y = if y > 0.0 { y } else { 0.0 };
                 let y = if y < 255.0 { y } else { 255.0 };
-                *o8 = floor_i(y) as u8;
+                *o8 = round_fi(y).1 as u8;
             }
-            // 3c: depth: a draw from the low 24 bits of the pixel's fourth word, and a
-            // dropout from 16 spare bits of two colour words (vectorised).
+            // 3d: depth: range, noise, dropout (a NaN draw), quantisation (vectorised).
             let (zmin, zmax) = (sensor.min_range_m, sensor.max_range_m);
             let coeff = if noisy_depth {
                 sensor.depth_noise_per_m2
@@ -538,23 +571,18 @@ impl Renderer {
                 0.0
             };
             let factor = sensor.depth_factor;
-            for (((oz, &z), &wz), &wc) in out_z.iter_mut().zip(&self.z_row).zip(zwords).zip(cwords)
-            {
-                let zn = z + coeff * z * z * ((irwin_hall(wz) as f32 - GAUSS_MEAN) * GAUSS_SCALE);
-                let keep = ((wz >> 24) | (wc >> 24) << 8) >= drop16;
+            for ((oz, &z), &gz) in out_z.iter_mut().zip(&self.z_row).zip(&b.znoise) {
+                let zn = z + coeff * z * z * gz;
+                let keep = z >= zmin && z <= zmax && !gz.is_nan();
                 // Quantised like a 16-bit sensor, with the same arithmetic as the TUM
                 // reader (units times 1/factor), so written frames read back bit for
-                // bit. The units are floored in f32 (exact below 2^22; out-of-range
+                // bit. The units are rounded in f32 (exact below 2^22; out-of-range
                 // lanes are discarded below).
-                let y = zn * factor + 0.5;
+                let y = zn * factor;
                 let y = if y > 0.0 { y } else { 0.0 };
                 let y = if y < 4e6 { y } else { 4e6 };
-                let q = floor_f(y) * inv_factor;
-                *oz = if z >= zmin && z <= zmax && keep {
-                    q
-                } else {
-                    INVALID_DEPTH
-                };
+                let q = round_fi(y).0 * inv_factor;
+                *oz = if keep { q } else { INVALID_DEPTH };
             }
         }
     }
@@ -1084,24 +1112,73 @@ fn row_span(
 }
 
 /// Lanes of the sensor noise's per-row stream.
-const NOISE_LANES: usize = 16;
+const NOISE_LANES: usize = 8;
 
-/// A (nearly) Gaussian draw from the low 24 bits of a random word: the Irwin-Hall
-/// sum of four 6-bit uniforms, as an integer in 0..=252; standardised by
-/// `(s - GAUSS_MEAN) * GAUSS_SCALE` it is within 0.5 % of the normal CDF, its tails
-/// cut at 3.4 sigma (like a table of 1024 quantiles). Integer arithmetic only.
-#[inline(always)]
-fn irwin_hall(w: u32) -> i32 {
-    // Fields a, b, c, d at bits 0, 6, 12, 18: a + b at bit 0 and c + d at bit 12 (no
-    // carries: each sum is below 128), then the two sums.
-    let m = (w & 0x03_F03F) + ((w >> 6) & 0x03_F03F);
-    ((m & 0xFFF) + (m >> 12)) as i32
+/// Entries of the Gaussian table: one per 12-bit index.
+const GAUSS_N: usize = 4096;
+
+/// The standard normal's quantiles at the midpoints (i + 1/2) / [`GAUSS_N`] (Acklam's
+/// inverse CDF, relative error below 1.2e-9), rescaled to exactly unit variance; the
+/// tails are cut at 3.67 sigma. Built once, in f64.
+fn gauss_table() -> Box<[f32; GAUSS_N]> {
+    let q: Vec<f64> = (0..GAUSS_N)
+        .map(|i| inverse_normal_cdf((i as f64 + 0.5) / GAUSS_N as f64))
+        .collect();
+    let rms = (q.iter().map(|x| x * x).sum::<f64>() / GAUSS_N as f64).sqrt();
+    let mut t = Box::new([0.0f32; GAUSS_N]);
+    for (o, x) in t.iter_mut().zip(&q) {
+        *o = (x / rms) as f32;
+    }
+    t
 }
 
-/// Mean and 1 / sigma of [`irwin_hall`]: four uniforms on 0..=63 have mean 126 and
-/// variance 4 (64^2 - 1) / 12 = 1365.
-const GAUSS_MEAN: f32 = 126.0;
-const GAUSS_SCALE: f32 = 1.0 / 36.945_906;
+/// Acklam's rational approximation of the standard normal quantile, for p in (0, 1).
+fn inverse_normal_cdf(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    const P_LOW: f64 = 0.024_25;
+    if p < P_LOW {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - P_LOW {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
 
 /// The near plane of culling, metres of z-depth.
 const CULL_NEAR: f32 = 0.01;
