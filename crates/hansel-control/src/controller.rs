@@ -19,6 +19,8 @@ use crate::ControlError;
 
 /// Half the robot's footprint width, metres (PROTOCOL.md: 0.14 m wide).
 const ROBOT_HALF_WIDTH_M: f64 = 0.07;
+/// The JetBot's wheel separation, metres (PROTOCOL.md), for the path's curvature.
+const WHEEL_SEPARATION_M: f64 = 0.12;
 
 /// The stages of a tick, for callers that time them (`hansel bench tick`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -91,6 +93,11 @@ pub struct Controller {
     last_stamp: Option<Stamp>,
     detections: Option<Detections>,
     pose: Pose2,
+    /// The last near blob ran up to the top of the near field (the line continued into
+    /// the far field); see `LineFollowingParams::far_needs_continuation_px`.
+    near_continued: bool,
+    /// The command of the previous tick (the predicted path's curvature).
+    last_command: WheelCommand,
 }
 
 impl Controller {
@@ -110,8 +117,10 @@ impl Controller {
             last_stamp: None,
             detections: None,
             pose: Pose2::IDENTITY,
+            last_command: WheelCommand::STOP,
             k,
             params,
+            near_continued: true,
         })
     }
 
@@ -209,9 +218,23 @@ impl Controller {
 
         // ---- Plan
         let r = &self.params.recovery;
+        // Far-field continuity: a far blob is followed only when the last near blob
+        // reached the top of the near field; a near blob that ended lower (a corner or
+        // the V notch's tip) means the far blob is another part of the course.
+        let gate = self.params.line_following.far_needs_continuation_px;
+        let half = self.k.height as f64 / 2.0;
+        if let (LineSource::Near, Some(b)) = (line.source, line.near) {
+            self.near_continued = b.bbox.y as f64 <= half + gate;
+        }
+        let far_rejected = line.source == LineSource::Far && !self.near_continued;
+        let (source, error) = if far_rejected {
+            (LineSource::Lost, None)
+        } else {
+            (line.source, line.lateral_error())
+        };
         let cue = LineCue {
-            source: line.source,
-            error: line.lateral_error(),
+            source,
+            error,
             confirming: line.confirmation.confirmed(),
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
         };
@@ -231,6 +254,7 @@ impl Controller {
             command = WheelCommand::STOP;
             behaviour = Behaviour::SafeStop;
         }
+        self.last_command = command;
         probe.stage_done(TickStage::Plan);
         diag.line_source = Some(source_name(line.source));
         diag.lateral_error = cue.error;
@@ -270,23 +294,41 @@ impl Controller {
         Ok(line)
     }
 
-    /// The nearest reported obstacle whose lateral extent reaches the robot's straight
-    /// path (footprint half-width plus `threat_clearance_m`), as a distance.
+    /// The nearest reported obstacle whose lateral extent reaches the robot's predicted
+    /// path (footprint half-width plus `threat_clearance_m`), as a distance. The path is
+    /// the arc of the last command's curvature: on a curve, an object outside the bend
+    /// lies on the straight tangent ahead but not where the robot is going.
     fn threat(&self) -> Option<f64> {
         let half = ROBOT_HALF_WIDTH_M + self.params.avoidance.threat_clearance_m;
+        let kappa = self.path_curvature();
         self.report
             .obstacles
             .iter()
             .filter(|o| {
                 let z = o.distance_m as f64;
-                let x0 = (o.bbox.x0 as f64 - self.k.cx) * z / self.k.fx;
-                let x1 = (o.bbox.x1 as f64 - self.k.cx) * z / self.k.fx;
-                z.is_finite() && x1 >= -half && x0 <= half
+                // Lateral extent in metres, positive to the robot's left.
+                let left = -(o.bbox.x0 as f64 - self.k.cx) * z / self.k.fx;
+                let right = -(o.bbox.x1 as f64 - self.k.cx) * z / self.k.fx;
+                // The arc's lateral offset at distance z: y = kappa z^2 / 2.
+                let arc = 0.5 * kappa * z * z;
+                z.is_finite() && left >= arc - half && right <= arc + half
             })
             .map(|o| o.distance_m as f64)
             .fold(None, |best: Option<f64>, d| {
                 Some(best.map_or(d, |b| b.min(d)))
             })
+    }
+
+    /// Curvature (1/m, positive turning left) of the last command's arc, 0 when it was
+    /// not a forward motion; clamped to what the courses hold (radius 0.33 m).
+    fn path_curvature(&self) -> f64 {
+        let c = self.last_command;
+        let v = 0.5 * (c.left + c.right);
+        if v <= 0.05 {
+            return 0.0;
+        }
+        let w = (c.right - c.left) / WHEEL_SEPARATION_M;
+        (w / v).clamp(-3.0, 3.0)
     }
 
     fn safe_stop(

@@ -39,6 +39,13 @@ pub struct LineFollowingParams {
     /// near field that way, and turning finds the outgoing segment before the window
     /// ends instead of driving on into the floor.
     pub grace_turn: f64,
+    /// Far-field continuity gate (unstated by the paper; 12 px): after near-field
+    /// following, the far blob is used only if the last near blob's top row was within
+    /// this many pixels of the near field's top (row h/2), i.e. the line ran on into
+    /// the far field. Otherwise the line ended in the near field (a sharp corner) and a
+    /// far blob is another segment of the course, so it is treated as no line (grace).
+    /// `inf` is the paper's literal fallback (any far blob once the near one is gone).
+    pub far_needs_continuation_px: f64,
 }
 
 impl Default for LineFollowingParams {
@@ -53,6 +60,7 @@ impl Default for LineFollowingParams {
             wheel_max: 1.0,
             far_speed_scale: 0.65,
             grace_turn: 0.35,
+            far_needs_continuation_px: 12.0,
         }
     }
 }
@@ -76,10 +84,11 @@ pub struct AvoidanceParams {
     pub warn_turn: f64,
     /// Pivot rate, wheel fraction (unstated: 0.35).
     pub pivot_turn: f64,
-    /// An obstacle is a threat only if it comes within this of the robot's straight
-    /// path (either side of the 0.14 m wide footprint), metres (unstated: 0.05). The
-    /// paper triggers on anything in its half-width corridor; an object beside the
-    /// path is not in the way.
+    /// An obstacle is a threat only if it comes within this of the robot's predicted
+    /// path (the last command's arc, either side of the 0.14 m wide footprint), metres
+    /// (unstated: 0.0). The paper triggers on anything in its half-width corridor; an
+    /// object beside the path is not in the way, and with the course boxes 0.29 m from
+    /// the line any margin here made the robot pivot away from a line it was following.
     pub threat_clearance_m: f64,
     /// After a pivot's hard timeout, no new pivot for this long (unstated: 1.0 s), so
     /// that the warn behaviour can make progress instead of pivoting forever.
@@ -100,7 +109,7 @@ impl Default for AvoidanceParams {
             warn_speed_scale: 0.5,
             warn_turn: 0.15,
             pivot_turn: 0.35,
-            threat_clearance_m: 0.05,
+            threat_clearance_m: 0.0,
             pivot_cooldown_s: 1.0,
             release_s: 0.3,
         }
