@@ -19,6 +19,8 @@ use crate::ControlError;
 
 /// Half the robot's footprint width, metres (PROTOCOL.md: 0.14 m wide).
 const ROBOT_HALF_WIDTH_M: f64 = 0.07;
+/// A forward command (wheel fraction) below which the robot counts as not driving.
+const MIN_FORWARD: f64 = 0.05;
 /// The JetBot's wheel separation, metres (PROTOCOL.md), for the path's curvature.
 const WHEEL_SEPARATION_M: f64 = 0.12;
 
@@ -298,7 +300,14 @@ impl Controller {
     /// path (footprint half-width plus `threat_clearance_m`), as a distance. The path is
     /// the arc of the last command's curvature: on a curve, an object outside the bend
     /// lies on the straight tangent ahead but not where the robot is going.
+    ///
+    /// A robot that is not driving forward (spinning in place in Stage 1, pivoting,
+    /// stopped) is driving into nothing: it sees no threat.
     fn threat(&self) -> Option<f64> {
+        let c = self.last_command;
+        if 0.5 * (c.left + c.right) <= MIN_FORWARD {
+            return None;
+        }
         let half = ROBOT_HALF_WIDTH_M + self.params.avoidance.threat_clearance_m;
         let kappa = self.path_curvature();
         self.report
@@ -324,7 +333,7 @@ impl Controller {
     fn path_curvature(&self) -> f64 {
         let c = self.last_command;
         let v = 0.5 * (c.left + c.right);
-        if v <= 0.05 {
+        if v <= MIN_FORWARD {
             return 0.0;
         }
         let w = (c.right - c.left) / WHEEL_SEPARATION_M;

@@ -33,9 +33,11 @@ pub struct LineFollowingParams {
     pub wheel_max: f64,
     /// Speed scale when only the far-field mask holds the line (paper 0.65).
     pub far_speed_scale: f64,
-    /// What the robot does in the grace window (unstated by the paper; 0.35): 0 keeps
-    /// the last line-following command; a positive value turns in place at this wheel
-    /// fraction toward the side the line was last seen on. A sharp corner leaves the
+    /// What the robot does in the grace window (unstated by the paper; 0): 0 keeps the
+    /// last line-following command; a positive value turns in place at this wheel
+    /// fraction toward the side the line was last seen on. Turning helps at sharp
+    /// corners but turns the robot off a straight line hidden by a brief dropout
+    /// (0.35 turned it 100 deg in the 0.6 s window), so it is off until tuned. A sharp corner leaves the
     /// near field that way, and turning finds the outgoing segment before the window
     /// ends instead of driving on into the floor.
     pub grace_turn: f64,
@@ -59,7 +61,7 @@ impl Default for LineFollowingParams {
             beta: 0.6,
             wheel_max: 1.0,
             far_speed_scale: 0.65,
-            grace_turn: 0.35,
+            grace_turn: 0.0,
             far_needs_continuation_px: 12.0,
         }
     }
