@@ -198,7 +198,7 @@ pub fn estimate(
     }
     let (mut r, mut t, _) = best?;
     // Orthonormalise the f32 rotation before refining.
-    r = Rotation3::from_matrix(&r).into_inner();
+    r = crate::pose::nearest_rotation(&r).into_inner();
     for _ in 0..2 {
         let mut count = 0;
         for i in 0..n {

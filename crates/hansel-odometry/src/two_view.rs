@@ -2,7 +2,6 @@
 //! paper's front end and the five-point path, with the matched points undistorted
 //! (radtan) before the geometry. Without depth, the translation is a direction only.
 
-use hansel_core::nalgebra::Rotation3;
 use hansel_core::Intrinsics;
 use serde::{Deserialize, Serialize};
 
@@ -55,7 +54,7 @@ pub fn two_view_with(
         .two_view_motion()
         .map_err(|why| OdometryError::NoSolution(format!("{why:?}")))?;
     let (r, t, inliers, matches, features) = (m.r, m.t, m.inliers, m.matches, m.features);
-    let rot = Rotation3::from_matrix(&r);
+    let rot = crate::pose::nearest_rotation(&r);
     let axis = rot.axis().map_or([0.0, 0.0, 0.0], |a| [a.x, a.y, a.z]);
     let c = -(r.transpose() * t);
     let c = c / c.norm().max(1e-300);

@@ -9,9 +9,7 @@
 //! uncertainty grows. The current frame then becomes the reference for the next one
 //! (the motion over a failed step is lost, and flagged).
 
-use hansel_core::nalgebra::{
-    Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
-};
+use hansel_core::nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector2, Vector3};
 use hansel_core::rng::Rng;
 use hansel_core::{is_valid_depth, Intrinsics, Pose2, Pose3, RgbdFrame, Stamp};
 use serde::{Deserialize, Serialize};
@@ -437,7 +435,7 @@ impl VisualOdometry {
         let p = &self.params;
         let res = res.and_then(|m| {
             let finite = m.r.iter().all(|v| v.is_finite()) && m.t.iter().all(|v| v.is_finite());
-            let angle = Rotation3::from_matrix(&m.r).angle().to_degrees();
+            let angle = crate::pose::nearest_rotation(&m.r).angle().to_degrees();
             if finite && m.t.norm() <= p.max_step_translation_m && angle <= p.max_step_rotation_deg
             {
                 Ok(m)
@@ -513,7 +511,7 @@ pub(crate) struct TwoViewMotion {
 
 /// [R | t] as a Pose3.
 pub fn pose3(r: &Matrix3<f64>, t: &Vector3<f64>) -> Pose3 {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(r));
+    let q = UnitQuaternion::from_rotation_matrix(&crate::pose::nearest_rotation(r));
     Pose3 {
         iso: Isometry3::from_parts(Translation3::from(*t), q),
     }
