@@ -56,20 +56,8 @@ fn msac(
     t2: f64,
     bound: f64,
 ) -> (f64, usize) {
-    let (mut cost, mut n) = (0.0, 0);
-    for i in 0..pts.len() {
-        let d2 = reproj2(r, t, &pts[i], &x[i]);
-        if d2 <= t2 {
-            cost += d2;
-            n += 1;
-        } else {
-            cost += t2;
-        }
-        if cost > bound {
-            break;
-        }
-    }
-    (cost, n)
+    let errors2 = pts.iter().zip(x).map(|(p, xi)| reproj2(r, t, p, xi));
+    crate::essential::msac_cost(errors2, t2, bound)
 }
 
 fn pose_from(

@@ -481,82 +481,49 @@ const OBJECT_CLEARANCE_M: f64 = 0.3;
 impl Scene {
     pub fn new(course: Course, world: World) -> Result<Scene, SimError> {
         let spec = &world.spec;
-        let mut prims = Vec::new();
+        // Every world object, with the clearance it must keep from the course's line.
+        let mut world_objects: Vec<(String, Prim, f64)> = Vec::new();
         for (i, w) in spec.walls.iter().enumerate() {
             let r = world::wall_rect(w);
+            let size = [2.0 * r.half[0], 2.0 * r.half[1], w.height_m];
             let p = Prim::cuboid(
                 r.centre,
-                [2.0 * r.half[0], 2.0 * r.half[1], w.height_m],
+                size,
                 r.yaw,
                 w.rgb,
                 Material::Textured(1.0),
                 Origin::World,
             );
-            check_clearance(
-                &world,
-                &course,
-                &format!("wall[{i}]"),
-                &p.footprint,
-                WALL_CLEARANCE_M,
-            )?;
-            prims.push(p);
+            world_objects.push((format!("wall[{i}]"), p, WALL_CLEARANCE_M));
         }
-        for (i, b) in spec.furniture.iter().enumerate() {
-            let p = Prim::cuboid(
-                b.at,
-                b.size,
-                b.yaw_deg.to_radians(),
-                b.rgb,
-                Material::Textured(0.6),
-                Origin::World,
-            );
-            check_clearance(
-                &world,
-                &course,
-                &format!("furniture[{i}]"),
-                &p.footprint,
-                OBJECT_CLEARANCE_M,
-            )?;
-            prims.push(p);
-        }
-        for (i, b) in spec.shelving.iter().enumerate() {
-            let p = Prim::cuboid(
-                b.at,
-                b.size,
-                b.yaw_deg.to_radians(),
-                b.rgb,
-                Material::Shelving,
-                Origin::World,
-            );
-            check_clearance(
-                &world,
-                &course,
-                &format!("shelving[{i}]"),
-                &p.footprint,
-                OBJECT_CLEARANCE_M,
-            )?;
-            prims.push(p);
+        let boxes = [
+            ("furniture", &spec.furniture, Material::Textured(0.6)),
+            ("shelving", &spec.shelving, Material::Shelving),
+        ];
+        for (what, list, material) in boxes {
+            for (i, b) in list.iter().enumerate() {
+                let p = Prim::cuboid(
+                    b.at,
+                    b.size,
+                    b.yaw_deg.to_radians(),
+                    b.rgb,
+                    material,
+                    Origin::World,
+                );
+                world_objects.push((format!("{what}[{i}]"), p, OBJECT_CLEARANCE_M));
+            }
         }
         for (i, b) in spec.ramps.iter().enumerate() {
             let p = Prim::ramp(b.at, b.size, b.yaw_deg.to_radians(), b.rgb, Origin::World);
-            check_clearance(
-                &world,
-                &course,
-                &format!("ramp[{i}]"),
-                &p.footprint,
-                OBJECT_CLEARANCE_M,
-            )?;
-            prims.push(p);
+            world_objects.push((format!("ramp[{i}]"), p, OBJECT_CLEARANCE_M));
         }
         for (i, c) in spec.pillars.iter().enumerate() {
             let p = Prim::cylinder(c.at, c.radius_m, c.height_m, c.rgb, Origin::World);
-            check_clearance(
-                &world,
-                &course,
-                &format!("pillar[{i}]"),
-                &p.footprint,
-                OBJECT_CLEARANCE_M,
-            )?;
+            world_objects.push((format!("pillar[{i}]"), p, OBJECT_CLEARANCE_M));
+        }
+        let mut prims = Vec::with_capacity(world_objects.len() + course.obstacles.len());
+        for (name, p, clearance) in world_objects {
+            check_clearance(&world, &course, &name, &p.footprint, clearance)?;
             prims.push(p);
         }
         for (i, o) in course.obstacles.iter().enumerate() {

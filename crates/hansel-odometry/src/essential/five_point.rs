@@ -85,22 +85,11 @@ fn msac_cost(
     t2: f64,
     bound: f64,
 ) -> (f64, usize) {
-    let mut cost = 0.0;
-    let mut n = 0;
-    for i in 0..x1.len() {
-        let d = sampson(e, &x1[i], &x2[i]);
-        let d2 = d * d;
-        if d2 <= t2 {
-            cost += d2;
-            n += 1;
-        } else {
-            cost += t2;
-        }
-        if cost > bound {
-            break;
-        }
-    }
-    (cost, n)
+    let errors2 = x1.iter().zip(x2).map(|(a, b)| {
+        let d = sampson(e, a, b);
+        d * d
+    });
+    super::msac_cost(errors2, t2, bound)
 }
 
 fn essential_from(
