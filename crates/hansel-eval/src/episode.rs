@@ -32,6 +32,8 @@ pub struct TickRecord {
     /// The controller's pose, brought into world coordinates (its odometry starts at
     /// the episode's start pose).
     pub vo_world: Pose2,
+    /// Ground truth when the frame was taken (before the step under `command`): what
+    /// the controller's decision on this frame is judged against.
     pub truth: GroundTruth,
 }
 
@@ -98,6 +100,7 @@ impl Episode {
     /// One tick: render, decide, step. Events of both sides go to `events`.
     pub fn tick(&mut self, events: &mut Vec<LoggedEvent>) -> TickRecord {
         self.sim.render(&mut self.frame);
+        let truth = self.sim.truth().clone();
         let out = self.controller.tick(&self.frame);
         events.extend(out.events.iter().cloned().map(LoggedEvent::Controller));
         let world = self.sim.step(out.command);
@@ -107,7 +110,7 @@ impl Episode {
             behaviour: out.behaviour,
             command: out.command,
             vo_world: self.vo_world(&out.diagnostics.vo_pose),
-            truth: self.sim.truth().clone(),
+            truth,
         };
         self.last = Some(out);
         rec

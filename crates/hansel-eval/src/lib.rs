@@ -1,10 +1,25 @@
 //! # hansel-eval
 //!
-//! The paper's evaluation in the simulator: closed-loop episodes ([`episode`]), and (in
-//! progress) fault-injection campaigns scored as PROTOCOL.md sections 5 and 6 say.
+//! The paper's evaluation in the simulator: closed-loop episodes ([`episode`]), their
+//! scoring from ground truth as PROTOCOL.md section 5 says ([`scoring`]), the
+//! statistics of the paper's Table "results" ([`stats`]), fault-injection campaigns
+//! that run in parallel, resume after a kill and split into shards ([`campaign`]),
+//! `results.json` ([`results`]) and the Markdown and HTML reports ([`report`]).
 
+pub mod campaign;
 pub mod episode;
 pub mod error;
+pub mod report;
+pub mod results;
+pub mod scoring;
+pub mod stats;
+pub mod svg;
 
+pub use campaign::{
+    rebuild, run_campaign, run_episode, CampaignSpec, EpisodeRecord, Manifest, Progress, RunConfig,
+    Shard,
+};
 pub use episode::{Episode, EpisodeSpec, LoggedEvent, TickRecord};
 pub use error::EvalError;
+pub use results::{Results, Summary};
+pub use scoring::{FailureCause, Mechanism, Outcome, Score, Scorer, ScoringRules};

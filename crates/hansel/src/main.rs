@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod campaign_cmd;
 mod plot;
 mod run_cmd;
 mod sim_cmd;
@@ -64,6 +65,48 @@ enum Cmd {
         method: String,
         #[arg(long)]
         out: PathBuf,
+    },
+    /// A fault-injection campaign scored from ground truth (PROTOCOL.md sections 5
+    /// and 6): OUT/episodes.jsonl (appended as episodes finish), OUT/results.json,
+    /// OUT/report.md and OUT/report.html. With no options but --out: protocol paper,
+    /// profile tuned, 120 episodes over the three courses and both worlds.
+    Campaign {
+        /// Fault protocol: paper, gap, kidnap, obstacle.
+        #[arg(long, default_value = "paper")]
+        protocol: String,
+        /// Controller profile: paper, tuned, naive, or a profile file.
+        #[arg(long, default_value = "tuned")]
+        profile: String,
+        #[arg(long, default_value_t = 120)]
+        episodes: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Courses (names or files), comma-separated; default all built-in.
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        courses: Vec<String>,
+        /// Worlds (names or files), comma-separated; default all built-in.
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        worlds: Vec<String>,
+        /// Worker threads (0 = one per core). Results do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Run only the slice I/N of the episodes (index mod N = I).
+        #[arg(long)]
+        shard: Option<String>,
+        /// Continue the campaign already in --out.
+        #[arg(long)]
+        resume: bool,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Rebuilds a campaign's results.json and reports from its episodes.jsonl alone;
+    /// with --merge, merges the directories of a campaign's shards into --out.
+    Report {
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        merge: bool,
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Prints every parameter of a controller profile as TOML.
     Params {
@@ -162,6 +205,30 @@ fn main() -> Result<()> {
             out: &out,
         }),
         Cmd::Params { profile } => run_cmd::params(&profile),
+        Cmd::Campaign {
+            protocol,
+            profile,
+            episodes,
+            seed,
+            courses,
+            worlds,
+            threads,
+            shard,
+            resume,
+            out,
+        } => campaign_cmd::campaign(campaign_cmd::CampaignArgs {
+            protocol,
+            profile,
+            episodes,
+            seed,
+            courses,
+            worlds,
+            threads,
+            shard,
+            resume,
+            out,
+        }),
+        Cmd::Report { dirs, merge, out } => campaign_cmd::report(dirs, merge, out),
         Cmd::Vo(VoCmd::TwoView {
             a,
             b,

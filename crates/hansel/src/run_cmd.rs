@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use hansel_control::{ControlParams, Event};
 use hansel_core::pngio;
 use hansel_core::{Pose2, Pose3};
-use hansel_eval::{Episode, EpisodeSpec, LoggedEvent};
+use hansel_eval::{Episode, EpisodeSpec, LoggedEvent, Scorer, ScoringRules};
 use hansel_sim::map::MapCanvas;
 use hansel_sim::{builtin, FaultKind, WorldEvent};
 
@@ -66,6 +66,9 @@ pub fn run(a: RunArgs) -> Result<()> {
     let mut truth_log = BufWriter::new(File::create(a.out.join("ticks.jsonl"))?);
     let steps = (a.seconds / 0.05).round() as u64;
     let mut events = Vec::new();
+    // The campaign's scoring rides along, so `hansel run --seed` of a campaign's
+    // episode prints the score the campaign recorded.
+    let mut scorer = Scorer::new(ep.sim.plan(), ScoringRules::default());
     let (mut gt_traj, mut vo_traj) = (Vec::new(), Vec::new());
     let mut marks: Vec<(Pose2, [u8; 3])> = Vec::new();
     let (mut err_sum, mut err_max, mut n) = (0.0f64, 0.0f64, 0usize);
@@ -73,6 +76,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     for _ in 0..steps {
         events.clear();
         let rec = ep.tick(&mut events);
+        scorer.observe(&rec, &events);
         writeln!(truth_log, "{}", serde_json::to_string(&rec)?)?;
         for e in &events {
             writeln!(events_log, "{}", serde_json::to_string(e)?)?;
@@ -147,6 +151,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             "tracking_error_m": {"mean": err_sum / n.max(1) as f64, "max": err_max},
             "line_lost_events": recoveries, "collisions": collisions,
             "crumbs": ep.controller.line_map().len(),
+            "score": (fault != FaultKind::None).then(|| scorer.finish(secs)),
         })
     );
     Ok(())
