@@ -221,11 +221,14 @@ fn course_figures(course: &str, s: &Summary, records: &[&EpisodeRecord]) -> [Str
         ("nav", s.mechanism.nav, "#f28e2b"),
     ];
     for c in FailureCause::ALL {
-        items.push((
-            c.name(),
-            s.failures.get(c.name()).copied().unwrap_or(0),
-            "#d62728",
-        ));
+        let short = match c {
+            FailureCause::BudgetExhausted => "budget",
+            FailureCause::FalseReacquisition => "false reacq.",
+            FailureCause::Collision => "collision",
+            FailureCause::Timeout => "timeout",
+        };
+        let n = s.failures.get(c.name()).copied().unwrap_or(0);
+        items.push((short, n, "#d62728"));
     }
     items.push(("absorbed", s.absorbed, "#999999"));
     [

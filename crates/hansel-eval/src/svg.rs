@@ -87,7 +87,7 @@ fn axes(s: &mut String, ml: f64, mt: f64, pw: f64, ph: f64, ymax: usize, xmax: f
 
 /// Labelled bars, one colour each.
 pub fn bars(title: &str, items: &[(&str, usize, &str)]) -> String {
-    let (w, h, ml, mb, mt) = (420.0, 240.0, 40.0, 36.0, 26.0);
+    let (w, h, ml, mb, mt) = (420.0, 240.0, 40.0, 36.0, 38.0);
     let mut s = open(w, h, title);
     let cmax = items.iter().map(|i| i.1).max().unwrap_or(0).max(1);
     let (pw, ph) = (w - ml - 10.0, h - mt - mb);
@@ -147,7 +147,7 @@ pub fn map(title: &str, layers: &MapLayers) -> String {
     if !lo[0].is_finite() {
         (lo, hi) = ([-1.0, -1.0], [1.0, 1.0]);
     }
-    let pad = 0.6;
+    let pad = 0.4;
     let span = ((hi[0] - lo[0]).max(hi[1] - lo[1]) + 2.0 * pad).max(1e-3);
     let scale = (w - 2.0 * m).min(h - m - 30.0) / span;
     let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
