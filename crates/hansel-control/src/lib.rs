@@ -10,6 +10,7 @@
 //! The controller depends on perception and odometry, never on the simulator: it
 //! builds for the robot.
 
+pub mod alignment;
 pub mod controller;
 pub mod decision;
 pub mod error;
