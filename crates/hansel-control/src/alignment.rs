@@ -1,22 +1,25 @@
-//! The line's direction on the floor from the near blob, for the confirmation test.
+//! The line's direction on the floor from the near mask, for the confirmation test.
 //!
 //! The paper's confirmation test (area and centroid row) also passes when the robot,
-//! spinning in Stage 1, stops across the line: a line crossing the view at 80 deg is a
-//! big blob low in the image. Ground truth (PROTOCOL.md section 5) calls such a
-//! confirmation false (heading more than 60 deg from the line). So hansel can also
-//! require the blob to run roughly along the robot's heading.
+//! spinning in Stage 1, stops across the line, or facing a box or cone whose colour is
+//! near the line's hue (its face too close for the depth gate): a big blob low in the
+//! image. Ground truth (PROTOCOL.md section 5) calls a confirmation more than 60 deg
+//! off the line false. So hansel can also require the blob to be a line that runs
+//! roughly along the robot's heading.
 //!
-//! The blob's bounding box is back-projected onto the floor plane through the camera
-//! mount (pinhole, pitched camera, z = 0 floor): the box's depth extent along the
-//! heading, at its centre column, and its lateral extent, at its centroid row, less
-//! the paint's width. A straight line crossing the box from corner to corner makes the
-//! angle atan(lateral / depth) with the heading. The image's side edges clip a steep
-//! line, which makes the estimate low near 90 deg but keeps the order of angles, which
-//! is all the threshold needs.
+//! The measure: the near mask's row through the blob's centroid is back-projected onto
+//! the floor (pinhole, pitched camera, z = 0 floor). A straight line of width w that
+//! makes the angle a with the heading cuts that row over a lateral width w / cos(a),
+//! so a = acos(w / cut). A line along the heading cuts about w; a crossing line, a box
+//! face or a cone cut far more. (Anti-aliased edges and the median blur widen the
+//! cut a little, which reads as a few degrees.)
 
 use hansel_core::Intrinsics;
 use hansel_odometry::CameraMount;
-use hansel_perception::BlobStats;
+
+/// The painted line's width that the lateral extent is corrected by (PROTOCOL.md
+/// section 3: 0.05 m).
+pub const PAINT_WIDTH_M: f64 = 0.05;
 
 /// Where the ray through pixel (u, v) meets the floor, in the robot frame
 /// (forward, left) in metres; `None` above the horizon.
@@ -35,32 +38,30 @@ pub fn floor_point(k: &Intrinsics, mount: &CameraMount, u: f64, v: f64) -> Optio
     Some([mount.forward_m + t * forward, -t * a])
 }
 
-/// The angle between the near blob's line and the robot's heading on the floor,
-/// degrees in [0, 90]; `None` when the box does not project onto the floor.
-pub fn blob_line_angle_deg(
-    blob: &BlobStats,
+/// The angle between the line and the robot's heading on the floor, degrees in
+/// [0, 90], from `mask_row` (the near mask's row at image row `v`, non-zero = line);
+/// `None` when the row holds no line pixel or does not meet the floor.
+pub fn line_angle_deg(
+    mask_row: &[u8],
+    v: f64,
     k: &Intrinsics,
     mount: &CameraMount,
     line_width_m: f64,
 ) -> Option<f64> {
-    let b = blob.bbox;
-    let (x0, x1) = (b.x as f64, (b.x + b.width.max(1) - 1) as f64);
-    let (y0, y1) = (b.y as f64, (b.y + b.height.max(1) - 1) as f64);
-    let uc = (x0 + x1) / 2.0;
-    let top = floor_point(k, mount, uc, y0)?;
-    let bottom = floor_point(k, mount, uc, y1)?;
-    let vc = blob.centroid_px[1];
-    let left = floor_point(k, mount, x0, vc)?;
-    let right = floor_point(k, mount, x1, vc)?;
-    let depth = (top[0] - bottom[0]).abs();
-    let lateral = ((left[1] - right[1]).abs() - line_width_m).max(0.0);
-    Some(lateral.atan2(depth).to_degrees())
+    let n = mask_row.iter().filter(|&&m| m != 0).count();
+    if n == 0 {
+        return None;
+    }
+    // Lateral metres per pixel at this row (constant along a row of a level floor).
+    let a = floor_point(k, mount, k.cx - 0.5, v)?;
+    let b = floor_point(k, mount, k.cx + 0.5, v)?;
+    let cut = n as f64 * (a[1] - b[1]).abs();
+    Some((line_width_m / cut).min(1.0).acos().to_degrees())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hansel_perception::PixelRect;
 
     fn mount() -> CameraMount {
         CameraMount {
@@ -107,56 +108,36 @@ mod tests {
         assert!(floor_point(&k, &m, k.cx, -60.0).is_none());
     }
 
-    /// The bounding box in the near half-image of a straight 5 cm line through the
-    /// floor point 0.3 m ahead at `angle_deg` to the heading.
-    fn blob_of_line(angle_deg: f64) -> BlobStats {
+    /// The near-mask row at image row 360 of a straight line of `width_m` through
+    /// the floor point ahead at `angle_deg` to the heading.
+    fn row_of_line(angle_deg: f64, width_m: f64) -> Vec<u8> {
         let k = Intrinsics::paper();
         let m = mount();
+        let v = 360.0;
         let (s, c) = angle_deg.to_radians().sin_cos();
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        let (mut sum, mut n) = ([0.0; 2], 0.0);
-        for i in -400..=400 {
-            for w in [-0.025, 0.0, 0.025] {
-                let t = i as f64 * 0.002;
-                let p = [0.3 + t * c - w * s, t * s + w * c];
-                let uv = project(&k, &m, p);
-                if uv[0] < 0.0 || uv[0] > 639.0 || uv[1] < 240.0 || uv[1] > 479.0 {
-                    continue;
-                }
-                for j in 0..2 {
-                    lo[j] = lo[j].min(uv[j]);
-                    hi[j] = hi[j].max(uv[j]);
-                    sum[j] += uv[j];
-                }
-                n += 1.0;
-            }
-        }
-        BlobStats {
-            area_px: 5000,
-            centroid_px: [sum[0] / n, sum[1] / n],
-            bbox: PixelRect {
-                x: lo[0] as u32,
-                y: lo[1] as u32,
-                width: (hi[0] - lo[0]) as u32 + 1,
-                height: (hi[1] - lo[1]) as u32 + 1,
-            },
-        }
+        let centre = floor_point(&k, &m, k.cx, v).unwrap();
+        (0..640)
+            .map(|u| {
+                let p = floor_point(&k, &m, u as f64 + 0.5, v).unwrap();
+                // Distance from the line through `centre` with direction (c, s).
+                let d = ((p[0] - centre[0]) * s - (p[1] - centre[1]) * c).abs();
+                (d <= width_m / 2.0) as u8
+            })
+            .collect()
     }
 
     #[test]
-    fn the_angle_of_a_line_orders_lines_by_how_much_they_cross() {
+    fn the_cut_width_gives_the_lines_angle() {
         let k = Intrinsics::paper();
         let m = mount();
-        let angle = |a: f64| blob_line_angle_deg(&blob_of_line(a), &k, &m, 0.05).unwrap();
-        assert!(angle(0.0) < 5.0, "{}", angle(0.0));
-        assert!((angle(30.0) - 30.0).abs() < 8.0, "{}", angle(30.0));
-        // Monotonic, and steep crossings read as steep.
-        let mut last = -1.0;
-        for a in [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 85.0] {
-            let g = angle(a);
-            assert!(g > last, "{a}: {g} after {last}");
-            last = g;
+        let angle = |a: f64| line_angle_deg(&row_of_line(a, 0.05), 360.0, &k, &m, 0.05).unwrap();
+        for a in [0.0, 20.0, 40.0, 55.0, 70.0] {
+            // A few degrees from pixel rounding near 0 (acos is flat there).
+            let tol = if a < 10.0 { 12.0 } else { 3.0 };
+            assert!((angle(a) - a).abs() < tol, "{a}: {}", angle(a));
         }
-        assert!(angle(80.0) > 55.0, "{}", angle(80.0));
+        // A full-width blob (a box face) reads as a steep crossing; an empty row as none.
+        assert!(line_angle_deg(&[1u8; 640], 360.0, &k, &m, 0.05).unwrap() > 75.0);
+        assert!(line_angle_deg(&[0u8; 640], 360.0, &k, &m, 0.05).is_none());
     }
 }

@@ -86,6 +86,7 @@ pub struct TickOutput {
 /// the breadcrumbs in `line_map`, the timers in the decision layer).
 pub struct Controller {
     k: Intrinsics,
+    mount: CameraMount,
     params: ControlParams,
     perception: Perception,
     report: ObstacleReport,
@@ -121,9 +122,39 @@ impl Controller {
             pose: Pose2::IDENTITY,
             last_command: WheelCommand::STOP,
             k,
+            mount,
             params,
             near_continued: true,
         })
+    }
+
+    /// The confirmation's alignment condition (`confirm_max_line_angle_deg`): the near
+    /// mask's row through the blob's centroid cuts a line that runs along the heading.
+    fn along_heading(&self, near: Option<&hansel_perception::BlobStats>) -> bool {
+        let limit = self.params.recovery.confirm_max_line_angle_deg;
+        if limit >= 90.0 {
+            return true;
+        }
+        let Some(b) = near else {
+            return false;
+        };
+        let t = &self.perception.tracker;
+        let w = self.k.width as usize;
+        let v = b.centroid_px[1].round() as usize;
+        let Some(r) = v.checked_sub(t.near_row_offset()) else {
+            return false;
+        };
+        let Some(row) = t.near_mask().get(r * w..(r + 1) * w) else {
+            return false;
+        };
+        crate::alignment::line_angle_deg(
+            row,
+            v as f64,
+            &self.k,
+            &self.mount,
+            crate::alignment::PAINT_WIDTH_M,
+        )
+        .is_some_and(|a| a <= limit)
     }
 
     pub fn params(&self) -> &ControlParams {
@@ -237,7 +268,7 @@ impl Controller {
         let cue = LineCue {
             source,
             error,
-            confirming: line.confirmation.confirmed(),
+            confirming: line.confirmation.confirmed() && self.along_heading(line.near.as_ref()),
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
         };
         let cues = Cues {

@@ -193,6 +193,10 @@ pub struct RecoveryParams {
     /// (about 127 deg of turn) and refuses the way back (180 deg).
     pub reject_reversed: bool,
     pub reversal_limit_deg: f64,
+    /// The confirmation test also needs the near blob's line to run within this angle
+    /// of the heading on the floor (`alignment.rs`): ground truth calls a confirmation
+    /// across the line (more than 60 deg) false. 90 = off, the paper's test.
+    pub confirm_max_line_angle_deg: f64,
 }
 
 impl Default for RecoveryParams {
@@ -223,6 +227,7 @@ impl Default for RecoveryParams {
             push_pose_on_loss: true,
             reject_reversed: false,
             reversal_limit_deg: 150.0,
+            confirm_max_line_angle_deg: 90.0,
         }
     }
 }
@@ -381,6 +386,12 @@ impl ControlParams {
         check("avoidance.release_s", a.release_s, 0.0, 30.0)?;
         let r = &self.recovery;
         check("recovery.grace_s", r.grace_s, 0.0, 10.0)?;
+        check(
+            "recovery.confirm_max_line_angle_deg",
+            r.confirm_max_line_angle_deg,
+            1.0,
+            90.0,
+        )?;
         check("recovery.spin_max_s", r.spin_max_s, 0.05, 60.0)?;
         check("recovery.spin_fraction", r.spin_fraction, 0.0, 1.0)?;
         check("recovery.n_confirm", r.n_confirm as f64, 1.0, 100.0)?;
