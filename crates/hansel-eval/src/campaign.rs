@@ -290,11 +290,10 @@ pub struct Manifest {
 pub const MANIFEST: &str = "campaign.json";
 pub const EPISODES: &str = "episodes.jsonl";
 
+use EvalError as E;
+
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> EvalError + '_ {
-    move |source| EvalError::Io {
-        path: path.display().to_string(),
-        source,
-    }
+    E::io(path)
 }
 
 impl Manifest {

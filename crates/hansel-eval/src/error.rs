@@ -15,3 +15,13 @@ pub enum EvalError {
     #[error("{0}")]
     Invalid(String),
 }
+
+impl EvalError {
+    /// An I/O error on `path`, for `map_err`.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> EvalError + '_ {
+        move |source| EvalError::Io {
+            path: path.display().to_string(),
+            source,
+        }
+    }
+}

@@ -250,10 +250,7 @@ pub fn write_report(
     results: &Results,
     records: &[EpisodeRecord],
 ) -> Result<(), EvalError> {
-    let io = |p: &Path| {
-        let path = p.display().to_string();
-        move |source| EvalError::Io { path, source }
-    };
+    let io = EvalError::io;
     let figs = dir.join("figures");
     fs::create_dir_all(&figs).map_err(io(&figs))?;
     let mut md = String::new();

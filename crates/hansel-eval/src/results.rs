@@ -180,10 +180,7 @@ impl Results {
 
     pub fn read(dir: &Path) -> Result<Results, EvalError> {
         let p = dir.join(RESULTS);
-        let text = std::fs::read_to_string(&p).map_err(|source| EvalError::Io {
-            path: p.display().to_string(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(&p).map_err(EvalError::io(&p))?;
         serde_json::from_str(&text).map_err(|e| EvalError::Invalid(format!("{}: {e}", p.display())))
     }
 
