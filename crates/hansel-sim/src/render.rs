@@ -7,15 +7,15 @@
 //! base colour x texture x light (+ the floor's specular highlight); the line's edges
 //! are anti-aliased analytically from the distance field and the pixel's footprint on
 //! the floor. Sensor noise is a pure function of (seed, stamp, row): each row draws
-//! from its own stream seeded by a hash of the three (eight xorshift64 lanes, one
-//! 64-bit word per pixel; see [`Renderer::render`], pass 3), so a frame is the same
-//! whatever renders it, in whatever order, row by row or all at once. Each word gives
-//! the pixel's four Gaussian draws (R, G, B colour noise, sigma 2 grey levels; depth
-//! noise, sigma 1.5 mm z^2) as four 12-bit indices into a table of 4096 standard
-//! normal quantiles (exact inverse CDF at the bin midpoints, rescaled to unit
-//! variance, tails at 3.67 sigma; built once in [`Renderer::new`]), and the 0.5 %
-//! dropout from its top 16 bits. Colour and depth are rounded to nearest (colour to
-//! a byte from the bits of a rounding sum, depth to units of 1/5000 m).
+//! from its own generator seeded by a hash of the three (see `sensor_row`), so a
+//! frame is the same whatever renders it, in whatever order, row by row or all at
+//! once. A row's Gaussian draws (R, G, B colour noise, sigma 2 grey levels; depth
+//! noise, sigma 1.5 mm z^2) are the sums, over sqrt 2, of two windows at random
+//! offsets into one table of 32768 standard normal quantiles in shuffled order (built
+//! once per process, see `noise_table`): contiguous, so the sensor pass vectorises
+//! with no gathers. The 0.5 % dropouts are independent per pixel, drawn as geometric
+//! gaps between them. Colour and depth are rounded to nearest (colour to a byte from
+//! the bits of a rounding sum, depth to units of 1/5000 m).
 //!
 //! Cost (the budget is 3 ms a frame on one core): rows are shaded in passes over
 //! plain per-row arrays that the compiler vectorises on baseline x86-64 and aarch64
@@ -25,7 +25,9 @@
 //! near the line's edges; wide primitives are clipped per row to the columns their
 //! rays can meet.
 
-use hansel_core::rng::splitmix64;
+use std::sync::OnceLock;
+
+use hansel_core::rng::{splitmix64, Rng};
 use hansel_core::{Intrinsics, Pose3, RgbdFrame, Stamp, INVALID_DEPTH};
 
 use crate::scene::{Material, Prim, Scene, Solid, CONE_BAND};
@@ -115,8 +117,8 @@ pub struct Renderer {
     /// 0, 1, 2, ... as f32: the column of each pixel, for loops over plain slices.
     ufs: Vec<f32>,
     bufs: RowBufs,
-    /// [`GAUSS_N`] standard normal quantiles (see [`gauss_table`]).
-    gauss: Box<[f32; GAUSS_N]>,
+    /// The dropout's gap distribution, for the last sensor model's dropout rate.
+    gaps: Option<DropoutGaps>,
 }
 
 /// Per-row scratch of the floor and sensor passes: one plain array per quantity, so
@@ -128,21 +130,13 @@ struct RowBufs {
     /// Bilinear weights.
     ax: Vec<f32>,
     ay: Vec<f32>,
-    /// 0.72 on a tile seam, else 1.
-    seam: Vec<f32>,
-    /// Tile brightness.
+    /// Tile brightness, times 0.72 on a tile seam.
     tv: Vec<f32>,
-    /// Paint coverage.
+    /// Paint coverage; all zero between rows (a row clears what it painted).
     cov: Vec<f32>,
     /// Diffuse light and highlight, from the light grid.
     light: Vec<f32>,
     spec: Vec<f32>,
-    /// The sensor noise's random words, one per pixel.
-    words: Vec<u64>,
-    /// Standard normal draws: three per pixel for colour (interleaved like the row),
-    /// one per pixel for depth (NaN where the pixel drops out).
-    cnoise: Vec<f32>,
-    znoise: Vec<f32>,
 }
 
 impl RowBufs {
@@ -150,14 +144,10 @@ impl RowBufs {
         self.quad.resize(w, 0);
         self.ax.resize(w, 0.0);
         self.ay.resize(w, 0.0);
-        self.seam.resize(w, 0.0);
         self.tv.resize(w, 0.0);
         self.cov.resize(w, 0.0);
         self.light.resize(w, 0.0);
         self.spec.resize(w, 0.0);
-        self.words.resize(w.next_multiple_of(NOISE_LANES), 0);
-        self.cnoise.resize(3 * w, 0.0);
-        self.znoise.resize(w, 0.0);
     }
 }
 
@@ -288,6 +278,76 @@ fn intersect(solid: &Solid, o: [f32; 3], d: [f32; 3], t_max: f32) -> Option<Hit>
     }
 }
 
+/// Planes of a [`ConvexRow`] at most (boxes have 6, the shapes here no more than 10).
+const ROW_PLANES: usize = 12;
+
+/// [`intersect`] of a convex solid along one row of rays d(u) = base + u du from o:
+/// each plane's n . d is linear in u and its n . o is the row's, so both are set up
+/// once a row and a pixel costs one multiply-add and a division a plane.
+struct ConvexRow {
+    len: usize,
+    /// Per plane: (d - n . o, n . base, n . du), and the normal.
+    coef: [[f32; 3]; ROW_PLANES],
+    normal: [[f32; 3]; ROW_PLANES],
+}
+
+impl ConvexRow {
+    /// None for a solid with more than [`ROW_PLANES`] planes (the caller then uses
+    /// [`intersect`]).
+    fn new(planes: &[[f32; 4]], o: [f32; 3], base: [f32; 3], du: [f32; 3]) -> Option<ConvexRow> {
+        if planes.len() > ROW_PLANES {
+            return None;
+        }
+        let mut r = ConvexRow {
+            len: planes.len(),
+            coef: [[0.0; 3]; ROW_PLANES],
+            normal: [[0.0; 3]; ROW_PLANES],
+        };
+        for (k, p) in planes.iter().enumerate() {
+            let n = [p[0], p[1], p[2]];
+            r.coef[k] = [p[3] - dot3(n, o), dot3(n, base), dot3(n, du)];
+            r.normal[k] = n;
+        }
+        Some(r)
+    }
+
+    /// The entry hit of the ray of column `uf` nearer than `t_max` (Cyrus-Beck, as in
+    /// [`intersect`]).
+    #[inline]
+    fn intersect(&self, uf: f32, t_max: f32) -> Option<Hit> {
+        let (mut t0, mut t1) = (NEAR, t_max);
+        let mut face = usize::MAX;
+        for (k, &[num, a, b]) in self.coef[..self.len].iter().enumerate() {
+            let denom = a + uf * b;
+            if denom.abs() < 1e-12 {
+                if num < 0.0 {
+                    return None;
+                }
+                continue;
+            }
+            let t = num / denom;
+            if denom < 0.0 {
+                if t > t0 {
+                    t0 = t;
+                    face = k;
+                }
+            } else if t < t1 {
+                t1 = t;
+            }
+            if t0 > t1 {
+                return None;
+            }
+        }
+        if face == usize::MAX {
+            return None; // the camera is inside
+        }
+        Some(Hit {
+            t: t0,
+            normal: self.normal[face],
+        })
+    }
+}
+
 impl Renderer {
     pub fn new(k: Intrinsics) -> Renderer {
         let ufs = (0..k.width).map(|u| u as f32).collect();
@@ -303,7 +363,7 @@ impl Renderer {
             z_row: Vec::new(),
             ufs,
             bufs: RowBufs::default(),
-            gauss: gauss_table(),
+            gaps: None,
         }
     }
 
@@ -359,12 +419,16 @@ impl Renderer {
 
         let sensor = view.sensor;
         let frame_seed = splitmix64(view.noise_seed ^ splitmix64(view.stamp.0 as u64));
-        let noisy_colour = sensor.colour_sigma > 0.0;
-        let noisy_depth = sensor.depth_noise_per_m2 > 0.0;
-        // A pixel drops out when 16 random bits fall below this.
-        let drop16 = (sensor.dropout.clamp(0.0, 1.0) * 65536.0).round() as u32;
-        let noisy = noisy_colour || noisy_depth || drop16 > 0;
-        let inv_factor = 1.0 / sensor.depth_factor;
+        let noisy =
+            sensor.colour_sigma > 0.0 || sensor.depth_noise_per_m2 > 0.0 || sensor.dropout > 0.0;
+        if sensor.dropout > 0.0 {
+            if self.gaps.as_ref().map(|g| (g.p, g.surv.len())) != Some((sensor.dropout, w)) {
+                self.gaps = Some(DropoutGaps::new(sensor.dropout, w));
+            }
+        } else {
+            self.gaps = None;
+        }
+        let table = noise_table();
         let gap = view.gap_arc_m.map(|(a, b)| {
             (
                 scene.course.line.wrap_arc(a) as f32,
@@ -376,10 +440,6 @@ impl Renderer {
         self.rgb_row.resize(3 * w, 0.0);
         self.z_row.resize(w, 0.0);
         self.bufs.resize(w);
-        if !noisy {
-            self.bufs.cnoise.fill(0.0);
-            self.bufs.znoise.fill(0.0);
-        }
 
         for v in 0..h {
             let base = row_base(v as f32);
@@ -480,6 +540,10 @@ impl Renderer {
             // Pass 2, the primitives in front of the floor.
             for &(u0, u1, idx) in &self.row {
                 let pr = prim(idx);
+                let convex = match &pr.solid {
+                    Solid::Convex { planes } => ConvexRow::new(planes, o, base, du),
+                    _ => None,
+                };
                 for u in u0 as usize..=u1 as usize {
                     let uf = u as f32;
                     let d = [
@@ -487,7 +551,11 @@ impl Renderer {
                         base[1] + uf * du[1],
                         base[2] + uf * du[2],
                     ];
-                    if let Some(hh) = intersect(&pr.solid, o, d, self.z_row[u]) {
+                    let hit = match &convex {
+                        Some(c) => c.intersect(uf, self.z_row[u]),
+                        None => intersect(&pr.solid, o, d, self.z_row[u]),
+                    };
+                    if let Some(hh) = hit {
                         let t = hh.t;
                         let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
                         let albedo = surface_albedo(scene, pr, p, hh.normal, t / fx / graze_sqrt);
@@ -510,85 +578,19 @@ impl Renderer {
             let pix_row = v * w;
             let out_rgb = &mut out.rgb[3 * pix_row..3 * (pix_row + w)];
             let out_z = &mut out.depth_m[pix_row..pix_row + w];
-            let b = &mut self.bufs;
-            // 3a: the row's random words, from a stream seeded by a hash of (seed,
-            // stamp, row): eight xorshift64 lanes (shifts and xors only, so it
-            // vectorises), one 64-bit word per pixel.
-            if noisy {
-                let row_seed =
-                    splitmix64(frame_seed ^ (v as u64).wrapping_mul(0xA24B_AED4_963E_E407));
-                let mut lanes = [0u64; NOISE_LANES];
-                for (l, s) in lanes.iter_mut().enumerate() {
-                    *s = splitmix64(row_seed.wrapping_add(l as u64)) | 1;
-                }
-                for chunk in b.words.chunks_exact_mut(NOISE_LANES) {
-                    for (x, o) in lanes.iter_mut().zip(chunk.iter_mut()) {
-                        *x ^= *x << 13;
-                        *x ^= *x >> 7;
-                        *x ^= *x << 17;
-                        *o = *x;
-                    }
-                }
-                // 3b: four table look-ups per word (R, G, B, depth: 12 bits each) and
-                // the dropout from its top 16 bits (scalar: the only gathers).
-                let g: &[f32; GAUSS_N] = &self.gauss;
-                const M: u64 = GAUSS_N as u64 - 1;
-                for ((&wd, cn), zg) in b.words[..w]
-                    .iter()
-                    .zip(b.cnoise.chunks_exact_mut(3))
-                    .zip(b.znoise.iter_mut())
-                {
-                    cn[0] = g[(wd & M) as usize];
-                    cn[1] = g[(wd >> 12 & M) as usize];
-                    cn[2] = g[(wd >> 24 & M) as usize];
-                    let gz = g[(wd >> 36 & M) as usize];
-                    *zg = if (wd >> 48) as u32 >= drop16 {
-                        gz
-                    } else {
-                        f32::NAN
-                    };
-                }
-            }
-            // 3c: colour, element by element (vectorised): rounded to nearest and
-            // clamped to 0..=255 (NaN to 0); the byte is the low byte of the rounding
-            // sum's bits.
-            let cs = if noisy_colour {
-                sensor.colour_sigma
-            } else {
-                0.0
+            let noise = RowNoise {
+                row_seed: splitmix64(frame_seed ^ (v as u64).wrapping_mul(0xA24B_AED4_963E_E407)),
+                noisy,
+                table,
+                gaps: self.gaps.as_ref(),
             };
-            for ((o8, &c), &n) in out_rgb.iter_mut().zip(&self.rgb_row).zip(&b.cnoise) {
-                let y = c * 255.0 + n * cs;
-                let y = if y > 0.0 { y } else { 0.0 };
-                let y = if y < 255.0 { y } else { 255.0 };
-                *o8 = round_fi(y).1 as u8;
-            }
-            // 3d: depth: range, noise, dropout (a NaN draw), quantisation (vectorised).
-            let (zmin, zmax) = (sensor.min_range_m, sensor.max_range_m);
-            let coeff = if noisy_depth {
-                sensor.depth_noise_per_m2
-            } else {
-                0.0
-            };
-            let factor = sensor.depth_factor;
-            for ((oz, &z), &gz) in out_z.iter_mut().zip(&self.z_row).zip(&b.znoise) {
-                let zn = z + coeff * z * z * gz;
-                let keep = z >= zmin && z <= zmax && !gz.is_nan();
-                // Quantised like a 16-bit sensor, with the same arithmetic as the TUM
-                // reader (units times 1/factor), so written frames read back bit for
-                // bit. The units are rounded in f32 (exact below 2^22; out-of-range
-                // lanes are discarded below).
-                let y = zn * factor;
-                let y = if y > 0.0 { y } else { 0.0 };
-                let y = if y < 4e6 { y } else { 4e6 };
-                let q = round_fi(y).0 * inv_factor;
-                *oz = if keep { q } else { INVALID_DEPTH };
-            }
+            sensor_row(sensor, &noise, &self.rgb_row, &self.z_row, out_rgb, out_z);
         }
     }
 
     /// The floor's diffuse light and specular highlight on a coarse pixel grid: both
     /// vary slowly across the image, and per-pixel lamp sums would dominate the cost.
+    #[inline(never)]
     fn light_grid(
         &mut self,
         scene: &Scene,
@@ -629,6 +631,7 @@ impl Renderer {
     }
 
     /// Screen-space bounds and nearest depth of every primitive in view.
+    #[inline(never)]
     fn cull(&mut self, scene: &Scene, view: &View, o: [f32; 3], axes: [[f32; 3]; 3]) {
         self.cands.clear();
         let (w, h) = (self.k.width as f32, self.k.height as f32);
@@ -810,8 +813,10 @@ impl<'a> FloorShader<'a> {
 
     /// A whole row whose floor point is `p0 + u * dp` with footprint `fp`, in passes
     /// over plain slices: the arithmetic of [`FloorShader::shade`], reordered so that
-    /// all but the texel fetch and the paint vectorise.
+    /// all but the texel fetch and the paint vectorise. Not inlined, so that profiles
+    /// show the floor's share.
     #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
     fn shade_row(
         &self,
         p0: [f32; 2],
@@ -827,12 +832,11 @@ impl<'a> FloorShader<'a> {
         let inv_fp = 1.0 / fp;
         let n = ufs.len();
         let (quad, ax, ay) = (&mut b.quad[..n], &mut b.ax[..n], &mut b.ay[..n]);
-        let seam = &mut b.seam[..n];
         let (tv, cov) = (&mut b.tv[..n], &mut b.cov[..n]);
         let (light, spec) = (&mut b.light[..n], &mut b.spec[..n]);
         let out = &mut out[..3 * n];
 
-        // a: the floor point's texel, bilinear weights, tile and seam.
+        // a: the floor point's texel and bilinear weights.
         let mask = (lvl.size() - 1) as u32;
         let inv_texel = lvl.inv_texel_m();
         let (inv_tile, seam_w) = (self.inv_tile, self.seam_w);
@@ -850,16 +854,6 @@ impl<'a> FloorShader<'a> {
             ax[u] = gx - rx;
             ay[u] = gy - ry;
             quad[u] = lvl.quad_index(ix as u32 & mask, iy as u32 & mask);
-            // On a seam where the fraction of the tile coordinate is below the seam's
-            // width: 0 <= g - round(g) < w (the same test: w < 1/2).
-            let (gu, gv) = (p[0] * inv_tile, p[1] * inv_tile);
-            let du = gu - round_fi(gu).0;
-            let dv = gv - round_fi(gv).0;
-            seam[u] = if (du >= 0.0 && du < seam_w) || (dv >= 0.0 && dv < seam_w) {
-                0.72
-            } else {
-                1.0
-            };
         }
 
         // b: the texel fetch (one load).
@@ -867,13 +861,24 @@ impl<'a> FloorShader<'a> {
         for q in quad.iter_mut() {
             *q = quads[*q as usize];
         }
-        // The tile's brightness, by runs: the tile coordinates are monotonic along
-        // the row (floors of rounded linear functions), so each tile's pixels are
-        // one run, found by galloping search and hashed once.
+        // The tile's brightness and seams, by runs: the tile coordinates are
+        // monotonic along the row (floors of rounded linear functions), so each
+        // tile's pixels are one run, found by galloping search and hashed once.
         let tile_at = |u: usize| {
             let uf = ufs[u];
             let p = [p0[0] + uf * dp[0], p0[1] + uf * dp[1]];
             (fast_floor(p[0] * inv_tile), fast_floor(p[1] * inv_tile))
+        };
+        // On a seam where the fraction of a tile coordinate is below the seam's width:
+        // 0 <= g - round(g) < w (the same test: w < 1/2). Within a run the fractions
+        // are monotonic, so a run's seam pixels are at its ends, a pixel or two.
+        let on_seam = |u: usize| {
+            let uf = ufs[u];
+            let p = [p0[0] + uf * dp[0], p0[1] + uf * dp[1]];
+            let (gu, gv) = (p[0] * inv_tile, p[1] * inv_tile);
+            let du = gu - round_fi(gu).0;
+            let dv = gv - round_fi(gv).0;
+            (du >= 0.0 && du < seam_w) || (dv >= 0.0 && dv < seam_w)
         };
         let mut u = 0;
         while u < n {
@@ -896,7 +901,19 @@ impl<'a> FloorShader<'a> {
                     hi = mid;
                 }
             }
-            tv[u..hi].fill(self.tile_var(t.0, t.1));
+            let run = &mut tv[u..hi];
+            let var = self.tile_var(t.0, t.1);
+            run.fill(var);
+            let mut first = u;
+            while first < hi && on_seam(first) {
+                tv[first] = var * 0.72;
+                first += 1;
+            }
+            let mut last = hi;
+            while last > first && on_seam(last - 1) {
+                tv[last - 1] = var * 0.72;
+                last -= 1;
+            }
             u = hi;
         }
 
@@ -905,7 +922,6 @@ impl<'a> FloorShader<'a> {
         // are skipped by the distance field's own bound: the (bilinear) field changes
         // by at most sqrt(2) per metre, and a pixel has paint only nearer than
         // `reach`, so a pixel at distance d rules out (d - reach) / (1.5 step) more.
-        cov.fill(0.0);
         let mut painted = n..0;
         if self.show_line {
             let paint = &sc.paint;
@@ -986,23 +1002,26 @@ impl<'a> FloorShader<'a> {
         let (fr, pr) = (sc.floor_rgb, sc.paint_rgb);
         for u in 0..n {
             let tex = bilinear(quad[u], ax[u], ay[u]);
-            let fl = tex * tv[u] * seam[u];
-            let (l, sp) = (light[u], spec[u]);
-            out[3 * u] = (fr[0] * fl) * l + sp;
-            out[3 * u + 1] = (fr[1] * fl) * l + 0.96 * sp;
-            out[3 * u + 2] = (fr[2] * fl) * l + 0.88 * sp;
+            let fl = tex * tv[u] * light[u];
+            let sp = spec[u];
+            out[3 * u] = fr[0] * fl + sp;
+            out[3 * u + 1] = fr[1] * fl + 0.96 * sp;
+            out[3 * u + 2] = fr[2] * fl + 0.88 * sp;
         }
-        for u in painted {
+        for u in painted.clone() {
             let tex = bilinear(quad[u], ax[u], ay[u]);
-            let shade = tex * tv[u] * seam[u];
+            let l = light[u];
             let c = cov[u];
             let paint_shade = 1.0 + 0.25 * (tex - 1.0);
-            let fl = shade * (1.0 - c);
-            let pa = paint_shade * c;
-            let (l, sp) = (light[u], spec[u]);
-            out[3 * u] = (fr[0] * fl + pr[0] * pa) * l + sp;
-            out[3 * u + 1] = (fr[1] * fl + pr[1] * pa) * l + 0.96 * sp;
-            out[3 * u + 2] = (fr[2] * fl + pr[2] * pa) * l + 0.88 * sp;
+            let fl = tex * tv[u] * l * (1.0 - c);
+            let pa = paint_shade * l * c;
+            let sp = spec[u];
+            out[3 * u] = fr[0] * fl + pr[0] * pa + sp;
+            out[3 * u + 1] = fr[1] * fl + pr[1] * pa + 0.96 * sp;
+            out[3 * u + 2] = fr[2] * fl + pr[2] * pa + 0.88 * sp;
+        }
+        if !painted.is_empty() {
+            cov[painted].fill(0.0);
         }
     }
 }
@@ -1018,6 +1037,162 @@ fn bilinear(q: u32, ax: f32, ay: f32) -> f32 {
     let top = t00 + (t10 - t00) * ax;
     let bot = t01 + (t11 - t01) * ax;
     (top + (bot - top) * ay) * (1.0 / 128.0)
+}
+
+/// What the sensor pass of one row needs besides the sensor model.
+struct RowNoise<'a> {
+    /// Seed of this row's stream: a hash of (seed, stamp, row).
+    row_seed: u64,
+    /// False for a noiseless sensor: no draws at all.
+    noisy: bool,
+    /// The samples of [`noise_table`].
+    table: &'a [f32],
+    /// The dropout's gap distribution (see [`DropoutGaps`]); None without dropouts.
+    gaps: Option<&'a DropoutGaps>,
+}
+
+/// Pass 3 of [`Renderer::render`], one row: colour noise, depth range, noise,
+/// dropouts, quantisation, from the row's linear colour and z-depth into the frame's
+/// bytes and metres. Not inlined, so that profiles show the sensor's share.
+///
+/// The row's Gaussian draws are two random windows of the shuffled table of standard
+/// normal quantiles, added element by element (over sqrt 2: unit variance): one pair
+/// of windows for the colour (three draws a pixel, in the row's R, G, B order), one
+/// for the depth. The draws are then contiguous, and every loop here vectorises. The
+/// dropouts are the row's Bernoulli trials drawn as geometric gaps between them.
+#[inline(never)]
+fn sensor_row(
+    sensor: &SensorModel,
+    noise: &RowNoise,
+    rgb_row: &[f32],
+    z_row: &[f32],
+    out_rgb: &mut [u8],
+    out_z: &mut [f32],
+) {
+    let w = z_row.len();
+    let table = noise.table;
+    let mut rng = Rng::new(noise.row_seed);
+    // Two windows at distinct offsets (the same offset twice would double a row's
+    // noise instead of adding independent draws).
+    let mut windows = |len: usize| {
+        if !noise.noisy {
+            return (&table[..len], &table[..len]);
+        }
+        let starts = (table.len() - len + 1) as u64;
+        let a = rng.below(starts) as usize;
+        let b = rng.below(starts - 1) as usize;
+        let b = if b >= a { b + 1 } else { b };
+        (&table[a..a + len], &table[b..b + len])
+    };
+    let (ca, cb) = windows(3 * w);
+    let (za, zb) = windows(w);
+    // Colour: rounded to nearest and clamped to 0..=255 (NaN to 0); the byte is the
+    // low byte of the rounding sum's bits.
+    let cs = if noise.noisy {
+        sensor.colour_sigma.max(0.0) * std::f32::consts::FRAC_1_SQRT_2
+    } else {
+        0.0
+    };
+    for ((o8, &c), (&na, &nb)) in out_rgb.iter_mut().zip(rgb_row).zip(ca.iter().zip(cb)) {
+        let y = c * 255.0 + (na + nb) * cs;
+        let y = if y > 0.0 { y } else { 0.0 };
+        let y = if y < 255.0 { y } else { 255.0 };
+        *o8 = round_fi(y).1 as u8;
+    }
+    // Depth: range, noise (sigma = coeff z^2), quantisation.
+    let (zmin, zmax) = (sensor.min_range_m, sensor.max_range_m);
+    let coeff = if noise.noisy {
+        sensor.depth_noise_per_m2.max(0.0) * std::f32::consts::FRAC_1_SQRT_2
+    } else {
+        0.0
+    };
+    let factor = sensor.depth_factor;
+    let inv_factor = 1.0 / factor;
+    for ((oz, &z), (&na, &nb)) in out_z.iter_mut().zip(z_row).zip(za.iter().zip(zb)) {
+        let zn = z + coeff * z * z * (na + nb);
+        let keep = z >= zmin && z <= zmax;
+        // Quantised like a 16-bit sensor, with the same arithmetic as the TUM reader
+        // (units times 1/factor), so written frames read back bit for bit. The units
+        // are rounded in f32 (exact below 2^22; out-of-range lanes are discarded
+        // below).
+        let y = zn * factor;
+        let y = if y > 0.0 { y } else { 0.0 };
+        let y = if y < 4e6 { y } else { 4e6 };
+        let q = round_fi(y).0 * inv_factor;
+        *oz = if keep { q } else { INVALID_DEPTH };
+    }
+    // Dropouts: independent per pixel with probability p, drawn as the gaps between
+    // them (a handful a row).
+    if let (true, Some(gaps)) = (noise.noisy, noise.gaps) {
+        let mut u = 0;
+        loop {
+            u += gaps.draw(rng.next_u64());
+            if u >= w {
+                break;
+            }
+            out_z[u] = INVALID_DEPTH;
+            u += 1;
+        }
+    }
+}
+
+/// Samples of the sensor noise's standard normal draws: the quantiles of N(0, 1) at
+/// the midpoints (i + 1/2) / [`NOISE_TABLE_N`] (Acklam's inverse CDF, relative error
+/// below 1.2e-9; tails at 4.0 sigma), rescaled to exactly unit variance and shuffled
+/// with a fixed seed, so that any window of it is a sequence of independent draws
+/// (up to the table's finiteness). Built once per process, in f64.
+fn noise_table() -> &'static [f32] {
+    static TABLE: OnceLock<Box<[f32]>> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let n = NOISE_TABLE_N;
+        let q: Vec<f64> = (0..n)
+            .map(|i| inverse_normal_cdf((i as f64 + 0.5) / n as f64))
+            .collect();
+        let rms = (q.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt();
+        let mut t: Vec<f32> = q.iter().map(|x| (x / rms) as f32).collect();
+        // Fisher-Yates with the project's own generator: the same table everywhere.
+        let mut rng = Rng::new(0x005E_ED0F_D3A7);
+        for i in (1..n).rev() {
+            let j = rng.below(i as u64 + 1) as usize;
+            t.swap(i, j);
+        }
+        t.into_boxed_slice()
+    })
+}
+
+/// Entries of the noise table (128 KiB of f32; a row's windows are 3 x 640 and 640).
+const NOISE_TABLE_N: usize = 1 << 15;
+
+/// The distribution of the gap between two dropouts in a row: the number of kept
+/// pixels before the next dropout is geometric, P(gap >= k) = (1 - p)^k.
+#[derive(Clone, Debug, PartialEq)]
+struct DropoutGaps {
+    p: f32,
+    /// surv[k - 1] = (1 - p)^k for k = 1..=width (by repeated products: the same bits
+    /// everywhere); a gap of `width` or more ends the row.
+    surv: Vec<f64>,
+}
+
+impl DropoutGaps {
+    fn new(p: f32, width: usize) -> DropoutGaps {
+        let keep = 1.0 - p.clamp(0.0, 1.0) as f64;
+        let mut s = 1.0;
+        let surv = (0..width)
+            .map(|_| {
+                s *= keep;
+                s
+            })
+            .collect();
+        DropoutGaps { p, surv }
+    }
+
+    /// A gap from 64 random bits: with U uniform in (0, 1], the number of k >= 1
+    /// with (1 - p)^k >= U (at most the width).
+    #[inline]
+    fn draw(&self, bits: u64) -> usize {
+        let u = ((bits >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64);
+        self.surv.partition_point(|&s| s >= u)
+    }
 }
 
 /// Columns narrower than this keep their culled bounds; wider ones are narrowed per
@@ -1109,27 +1284,6 @@ fn row_span(
         return None;
     }
     Some((lo as u16, hi as u16))
-}
-
-/// Lanes of the sensor noise's per-row stream.
-const NOISE_LANES: usize = 8;
-
-/// Entries of the Gaussian table: one per 12-bit index.
-const GAUSS_N: usize = 4096;
-
-/// The standard normal's quantiles at the midpoints (i + 1/2) / [`GAUSS_N`] (Acklam's
-/// inverse CDF, relative error below 1.2e-9), rescaled to exactly unit variance; the
-/// tails are cut at 3.67 sigma. Built once, in f64.
-fn gauss_table() -> Box<[f32; GAUSS_N]> {
-    let q: Vec<f64> = (0..GAUSS_N)
-        .map(|i| inverse_normal_cdf((i as f64 + 0.5) / GAUSS_N as f64))
-        .collect();
-    let rms = (q.iter().map(|x| x * x).sum::<f64>() / GAUSS_N as f64).sqrt();
-    let mut t = Box::new([0.0f32; GAUSS_N]);
-    for (o, x) in t.iter_mut().zip(&q) {
-        *o = (x / rms) as f32;
-    }
-    t
 }
 
 /// Acklam's rational approximation of the standard normal quantile, for p in (0, 1).
