@@ -1072,34 +1072,11 @@ fn sensor_row(
     let w = z_row.len();
     let table = noise.table;
     let mut rng = Rng::new(noise.row_seed);
-    // Two windows at distinct offsets (the same offset twice would double a row's
-    // noise instead of adding independent draws).
-    let mut windows = |len: usize| {
-        if !noise.noisy {
-            return (&table[..len], &table[..len]);
-        }
-        let starts = (table.len() - len + 1) as u64;
-        let a = rng.below(starts) as usize;
-        let b = rng.below(starts - 1) as usize;
-        let b = if b >= a { b + 1 } else { b };
-        (&table[a..a + len], &table[b..b + len])
-    };
-    let (ca, cb) = windows(3 * w);
-    let (za, zb) = windows(w);
-    // Colour: rounded to nearest and clamped to 0..=255 (NaN to 0); the byte is the
-    // low byte of the rounding sum's bits.
     let cs = if noise.noisy {
         sensor.colour_sigma.max(0.0) * std::f32::consts::FRAC_1_SQRT_2
     } else {
         0.0
     };
-    for ((o8, &c), (&na, &nb)) in out_rgb.iter_mut().zip(rgb_row).zip(ca.iter().zip(cb)) {
-        let y = c * 255.0 + (na + nb) * cs;
-        let y = if y > 0.0 { y } else { 0.0 };
-        let y = if y < 255.0 { y } else { 255.0 };
-        *o8 = round_fi(y).1 as u8;
-    }
-    // Depth: range, noise (sigma = coeff z^2), quantisation.
     let (zmin, zmax) = (sensor.min_range_m, sensor.max_range_m);
     let coeff = if noise.noisy {
         sensor.depth_noise_per_m2.max(0.0) * std::f32::consts::FRAC_1_SQRT_2
@@ -1108,18 +1085,48 @@ fn sensor_row(
     };
     let factor = sensor.depth_factor;
     let inv_factor = 1.0 / factor;
-    for ((oz, &z), (&na, &nb)) in out_z.iter_mut().zip(z_row).zip(za.iter().zip(zb)) {
-        let zn = z + coeff * z * z * (na + nb);
-        let keep = z >= zmin && z <= zmax;
-        // Quantised like a 16-bit sensor, with the same arithmetic as the TUM reader
-        // (units times 1/factor), so written frames read back bit for bit. The units
-        // are rounded in f32 (exact below 2^22; out-of-range lanes are discarded
-        // below).
-        let y = zn * factor;
-        let y = if y > 0.0 { y } else { 0.0 };
-        let y = if y < 4e6 { y } else { 4e6 };
-        let q = round_fi(y).0 * inv_factor;
-        *oz = if keep { q } else { INVALID_DEPTH };
+    // Rows wider than the table allows are done in chunks, each with its own windows
+    // (a 640-pixel row is one chunk).
+    for c0 in (0..w).step_by(NOISE_CHUNK_PX) {
+        let c1 = (c0 + NOISE_CHUNK_PX).min(w);
+        // Two windows at distinct offsets (the same offset twice would double the
+        // noise instead of adding independent draws).
+        let mut windows = |len: usize| {
+            if !noise.noisy {
+                return (&table[..len], &table[..len]);
+            }
+            let starts = (table.len() - len + 1) as u64;
+            let a = rng.below(starts) as usize;
+            let b = rng.below(starts - 1) as usize;
+            let b = if b >= a { b + 1 } else { b };
+            (&table[a..a + len], &table[b..b + len])
+        };
+        let (ca, cb) = windows(3 * (c1 - c0));
+        let (za, zb) = windows(c1 - c0);
+        // Colour: rounded to nearest and clamped to 0..=255 (NaN to 0); the byte is
+        // the low byte of the rounding sum's bits.
+        let (o_rgb, rgb) = (&mut out_rgb[3 * c0..3 * c1], &rgb_row[3 * c0..3 * c1]);
+        for ((o8, &c), (&na, &nb)) in o_rgb.iter_mut().zip(rgb).zip(ca.iter().zip(cb)) {
+            let y = c * 255.0 + (na + nb) * cs;
+            let y = if y > 0.0 { y } else { 0.0 };
+            let y = if y < 255.0 { y } else { 255.0 };
+            *o8 = round_fi(y).1 as u8;
+        }
+        // Depth: range, noise (sigma = coeff z^2), quantisation.
+        let (o_z, zs) = (&mut out_z[c0..c1], &z_row[c0..c1]);
+        for ((oz, &z), (&na, &nb)) in o_z.iter_mut().zip(zs).zip(za.iter().zip(zb)) {
+            let zn = z + coeff * z * z * (na + nb);
+            let keep = z >= zmin && z <= zmax;
+            // Quantised like a 16-bit sensor, with the same arithmetic as the TUM
+            // reader (units times 1/factor), so written frames read back bit for bit.
+            // The units are rounded in f32 (exact below 2^22; out-of-range lanes are
+            // discarded below).
+            let y = zn * factor;
+            let y = if y > 0.0 { y } else { 0.0 };
+            let y = if y < 4e6 { y } else { 4e6 };
+            let q = round_fi(y).0 * inv_factor;
+            *oz = if keep { q } else { INVALID_DEPTH };
+        }
     }
     // Dropouts: independent per pixel with probability p, drawn as the gaps between
     // them (a handful a row).
@@ -1162,6 +1169,10 @@ fn noise_table() -> &'static [f32] {
 
 /// Entries of the noise table (128 KiB of f32; a row's windows are 3 x 640 and 640).
 const NOISE_TABLE_N: usize = 1 << 15;
+
+/// Pixels of a row that share one pair of windows: a wider row is done in chunks
+/// (3 x 4096 colour draws leave the windows 20000 offsets to choose from).
+const NOISE_CHUNK_PX: usize = 4096;
 
 /// The distribution of the gap between two dropouts in a row: the number of kept
 /// pixels before the next dropout is geometric, P(gap >= k) = (1 - p)^k.

@@ -198,3 +198,47 @@ fn depth_noise_has_the_protocol_sigma_and_dropouts_are_independent_of_the_pixel(
         "dropouts per row: mean {mc}, variance / mean {ratio}"
     );
 }
+
+#[test]
+fn rows_wider_than_the_noise_table_are_noisy_throughout() {
+    // 12 000 pixels a row: 36 000 colour draws, more than the table holds at once.
+    let k = Intrinsics {
+        width: 12_000,
+        height: 4,
+        fx: 3000.0,
+        fy: 3000.0,
+        cx: 6000.0,
+        cy: -400.0, // looking down at the floor
+    };
+    let scene = builtin::scene("oval", "office").unwrap();
+    let cam = CameraMount::protocol().camera_pose(&Pose2::new(0.0, -0.8, 0.0));
+    let render = |sensor: SensorModel| {
+        let mut r = Renderer::new(k);
+        let mut f = RgbdFrame::default();
+        let view = View {
+            camera: &cam,
+            stamp: Stamp::from_millis(50),
+            show_line: true,
+            gap_arc_m: None,
+            dynamic: &[],
+            sensor: &sensor,
+            noise_seed: 2,
+        };
+        r.render(&scene, &view, &mut f);
+        f
+    };
+    let (clean, noisy) = (
+        render(SensorModel::noiseless()),
+        render(SensorModel::protocol()),
+    );
+    // Both ends of the row carry noise of sigma about 2.
+    for part in [0..3 * 4000, 3 * 8000..3 * 12_000] {
+        let d: Vec<f64> = part
+            .filter(|&i| (10..=245).contains(&clean.rgb[i]))
+            .map(|i| noisy.rgb[i] as f64 - clean.rgb[i] as f64)
+            .collect();
+        assert!(d.len() > 5000, "{} unclamped samples", d.len());
+        let (_, s, _) = moments(&d);
+        assert!((1.9..2.2).contains(&s), "sigma {s}");
+    }
+}
