@@ -17,6 +17,7 @@ pub mod mount;
 pub mod pngio;
 pub mod pose;
 pub mod rng;
+pub mod shared_data;
 pub mod stamp;
 pub mod tum;
 

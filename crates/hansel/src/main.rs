@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod bench_cmd;
 mod plot;
 mod run_cmd;
 mod sim_cmd;
@@ -70,6 +71,9 @@ enum Cmd {
         #[arg(long, default_value = "tuned")]
         profile: String,
     },
+    /// Benchmarks: `hansel bench tick` times the controller's tick per stage.
+    #[command(subcommand)]
+    Bench(bench_cmd::BenchCmd),
 }
 
 #[derive(Subcommand)]
@@ -169,5 +173,6 @@ fn main() -> Result<()> {
             distortion,
         }) => vo_cmd::two_view(&a, &b, &intrinsics, distortion.as_deref()),
         Cmd::Replay { tum, method, out } => vo_cmd::replay(&tum, &method, &out),
+        Cmd::Bench(c) => bench_cmd::run(c),
     }
 }
