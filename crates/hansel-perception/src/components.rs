@@ -113,8 +113,21 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
 }
 
 impl ConnectedComponents {
+    /// Buffers reserved for `RUNS` runs and `BLOBS` components up front, so that a frame
+    /// with more of them than any frame before does not reallocate in the steady state
+    /// (about 100 kB; a mask with more runs still works and grows the buffers).
     pub fn new() -> ConnectedComponents {
-        ConnectedComponents::default()
+        const RUNS: usize = 8192;
+        const BLOBS: usize = 1024;
+        ConnectedComponents {
+            runs: Vec::with_capacity(RUNS),
+            parent: Vec::with_capacity(RUNS),
+            run_label: Vec::with_capacity(RUNS),
+            acc: Vec::with_capacity(BLOBS),
+            order: Vec::with_capacity(BLOBS),
+            stats: Vec::with_capacity(BLOBS),
+            ..ConnectedComponents::default()
+        }
     }
 
     /// Labels a `width x height` mask (non-zero = set) and returns the components'

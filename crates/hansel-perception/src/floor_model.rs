@@ -80,6 +80,7 @@ pub struct FloorModel {
     frames: u64,
     last_fit_points: u32,
     stats: RowStats,
+    /// Plane-fit candidates, `row << 16 | column`.
     cand: Vec<u32>,
 }
 
@@ -87,6 +88,11 @@ impl FloorModel {
     pub fn new(k: &Intrinsics) -> Result<FloorModel> {
         k.validate()?;
         let (w, h) = (k.width as usize, k.height as usize);
+        if w > 0xFFFF || h > 0xFFFF {
+            return Err(PerceptionError::Buffer(format!(
+                "{w} x {h}: the floor model takes images up to 65535 pixels a side"
+            )));
+        }
         Ok(FloorModel {
             width: w,
             height: h,
@@ -226,7 +232,8 @@ impl FloorModel {
                     && (z - g).abs() < tau
                     && prev.is_none_or(|d| (z * (self.col_coef[u] + rc) + d).abs() < tau)
                 {
-                    self.cand.push((r * w + u) as u32);
+                    // Row and column packed (no division to unpack them).
+                    self.cand.push(((r as u32) << 16) | u as u32);
                 }
             }
         }
@@ -237,8 +244,8 @@ impl FloorModel {
         let max = p.plane_max_points as usize;
         let stride = n.div_ceil(max);
         let point = |i: u32| {
-            let (r, u) = (i as usize / w, i as usize % w);
-            let z = depth_m[i as usize] as f64;
+            let (r, u) = ((i >> 16) as usize, (i & 0xFFFF) as usize);
+            let z = depth_m[r * w + u] as f64;
             [self.xr[u] as f64 * z, self.yr[r] as f64 * z, z]
         };
         let mut c = [0.0f64; 3];
@@ -306,7 +313,7 @@ impl FloorModel {
     }
 
     /// |d z / d row| at pixel (u, v) as numpy's `gradient(axis=0)`, invalid read as 0.
-    #[inline]
+    #[inline(always)]
     pub fn vertical_gradient(&self, depth_m: &[f32], u: usize, v: usize) -> f32 {
         let (w, h) = (self.width, self.height);
         if h < 2 {

@@ -148,6 +148,10 @@ pub struct ColorMask {
     /// `dmin[v]`: the least `max - min` with `S >= s_min` at this V (S grows with it),
     /// 256 (never) where `V < v_min`: both floors in one look-up.
     dmin: [u16; 256],
+    /// A necessary condition for a pixel to pass, cheap to test on many pixels at once:
+    /// `V >= v_min` and `max - min >= dfloor`, the least `dmin`. `None`: no pixel can
+    /// pass at all.
+    prefilter: Option<(u8, u8)>,
 }
 
 impl ColorMask {
@@ -158,9 +162,11 @@ impl ColorMask {
                 *d = m as u16;
             }
         }
+        let dfloor = dmin.iter().copied().min().unwrap_or(256);
         ColorMask {
             lut: HueLut::new(band),
             dmin,
+            prefilter: (dfloor <= 255).then_some((v_min, dfloor as u8)),
         }
     }
 
@@ -178,14 +184,66 @@ impl ColorMask {
 
     /// Writes the mask (255 / 0) of a packed RGB8 buffer. Returns false on a length
     /// mismatch.
+    ///
+    /// Blocks of 16 pixels first take the vectorised necessary test (`prefilter`):
+    /// a block in which no pixel has the value and the saturation spread to pass (grey
+    /// floor, most of a frame) is written as zeros without computing a hue; the other
+    /// blocks take the exact per-pixel test. The mask is the same either way.
     pub fn apply(&self, rgb: &[u8], mask: &mut [u8]) -> bool {
         if rgb.len() != 3 * mask.len() {
             return false;
         }
-        for (p, m) in rgb.chunks_exact(3).zip(mask.iter_mut()) {
+        let Some((v_min, dfloor)) = self.prefilter else {
+            mask.fill(0);
+            return true;
+        };
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.apply_avx2(rgb, mask, v_min, dfloor) };
+                return true;
+            }
+        }
+        self.apply_impl(rgb, mask, v_min, dfloor);
+        true
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn apply_avx2(&self, rgb: &[u8], mask: &mut [u8], v_min: u8, dfloor: u8) {
+        self.apply_impl(rgb, mask, v_min, dfloor)
+    }
+
+    #[inline(always)]
+    fn apply_impl(&self, rgb: &[u8], mask: &mut [u8], v_min: u8, dfloor: u8) {
+        const B: usize = 16;
+        let mut d = mask.chunks_exact_mut(B);
+        let mut s = rgb.chunks_exact(3 * B);
+        for (d, s) in (&mut d).zip(&mut s) {
+            let s: &[u8; 3 * B] = s.try_into().unwrap();
+            let mut any = 0u8;
+            for i in 0..B {
+                let (r, g, b) = (s[3 * i], s[3 * i + 1], s[3 * i + 2]);
+                let v = r.max(g).max(b);
+                let diff = v - r.min(g).min(b);
+                any |= ((v >= v_min) & (diff >= dfloor)) as u8;
+            }
+            if any == 0 {
+                d.fill(0);
+                continue;
+            }
+            for (i, m) in d.iter_mut().enumerate() {
+                *m = if self.test(s[3 * i], s[3 * i + 1], s[3 * i + 2]) {
+                    255
+                } else {
+                    0
+                };
+            }
+        }
+        for (p, m) in s.remainder().chunks_exact(3).zip(d.into_remainder()) {
             *m = if self.test(p[0], p[1], p[2]) { 255 } else { 0 };
         }
-        true
     }
 }
 

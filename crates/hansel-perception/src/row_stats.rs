@@ -49,7 +49,11 @@ fn select_stats(scratch: &mut [u32]) -> Option<(f32, f32)> {
 /// Reusable buffers of the row statistics; sized once, allocation-free afterwards.
 #[derive(Clone, Debug)]
 pub(crate) struct RowStats {
+    /// Four histograms of `BINS + 1` bins each, the last one the trash bin of values
+    /// outside the window (the first holds the merged counts).
     hist: Vec<u16>,
+    /// Each value's bin, from the classifying pass.
+    idx: Vec<u16>,
     blocks: Vec<u16>,
     scratch: Vec<u32>,
     inv: f32,
@@ -58,7 +62,8 @@ pub(crate) struct RowStats {
 impl RowStats {
     pub(crate) fn new(max_values: usize) -> RowStats {
         RowStats {
-            hist: vec![0; BINS],
+            hist: vec![0; 4 * (BINS + 1)],
+            idx: vec![0; max_values],
             blocks: vec![0; BINS / BLOCK],
             scratch: Vec::with_capacity(max_values),
             // As the TUM reader and the simulator compute it, in f32.
@@ -79,34 +84,55 @@ impl RowStats {
         let Some(&first) = row.iter().step_by(stride).find(|z| is_valid_depth(**z)) else {
             return (None, 0);
         };
-        // One pass straight into the window centred where the row was last (or on its
-        // first value): the quantisation check, the counts and the bins in use.
+        // Two passes over the row, into the window centred where the row was last (or
+        // on its first value). The first, branch-free and vectorised, classifies every
+        // value: its bin (or the trash bin past the window), the quantisation check and
+        // the counts. The second only counts bins, in turn into four histograms, so
+        // that runs of equal depths (a near floor row is a handful of bins) do not
+        // serialise on one counter; they are summed over the bins in use.
         let centre = hint.filter(|h| h.is_finite()).unwrap_or(first);
         let lo = (centre * TUM_DEPTH_FACTOR as f32) as i32 - (BINS / 2) as i32;
-        let mut scan = Scan {
-            hist: &mut self.hist[..BINS],
-            inv: self.inv,
-            lo,
-            n: 0,
-            below: 0,
-            mismatch: 0,
-            b0: BINS,
-            b1: 0,
-        };
-        // The common strides get their own loops (no stepping iterator in the way).
-        match stride {
-            1 => row.iter().for_each(|&z| scan.push(z)),
-            2 => row.chunks(2).for_each(|c| scan.push(c[0])),
-            _ => row.iter().step_by(stride).for_each(|&z| scan.push(z)),
+        let m = row.len().div_ceil(stride);
+        if self.idx.len() < m {
+            self.idx.resize(m, 0);
         }
-        let Scan {
+        let idx = &mut self.idx[..m];
+        let Pass {
             n,
             below,
             mismatch,
             b0,
             b1,
-            ..
-        } = scan;
+        } = classify(row, stride, lo, self.inv, idx);
+        let (ha, rest) = self.hist.split_at_mut(BINS + 1);
+        let (hb, rest) = rest.split_at_mut(BINS + 1);
+        let (hc, hd) = rest.split_at_mut(BINS + 1);
+        let mut quads = idx.chunks_exact(4);
+        for p in &mut quads {
+            ha[p[0] as usize] = ha[p[0] as usize].wrapping_add(1);
+            hb[p[1] as usize] = hb[p[1] as usize].wrapping_add(1);
+            hc[p[2] as usize] = hc[p[2] as usize].wrapping_add(1);
+            hd[p[3] as usize] = hd[p[3] as usize].wrapping_add(1);
+        }
+        for &b in quads.remainder() {
+            ha[b as usize] = ha[b as usize].wrapping_add(1);
+        }
+        let (b0, b1) = (b0 as usize, b1.max(0) as usize);
+        if b0 <= b1 {
+            let r = b0..=b1;
+            for (((a, b), c), d) in ha[r.clone()]
+                .iter_mut()
+                .zip(&mut hb[r.clone()])
+                .zip(&mut hc[r.clone()])
+                .zip(&mut hd[r])
+            {
+                *a = a.wrapping_add(*b).wrapping_add(*c).wrapping_add(*d);
+                (*b, *c, *d) = (0, 0, 0);
+            }
+        }
+        for h in [&mut *ha, hb, hc, hd] {
+            h[BINS] = 0;
+        }
         let quantised = mismatch == 0;
         let mut result = None;
         if b0 <= b1 {
@@ -226,51 +252,137 @@ impl RowStats {
     }
 }
 
-/// The running state of one row's counting pass.
-struct Scan<'a> {
-    hist: &'a mut [u16],
-    inv: f32,
-    lo: i32,
+/// What the classifying pass counted: valid values, values below the window, the OR
+/// of the quantisation mismatches, and the first and last window bin in use (`b0 =
+/// BINS`, `b1 = -1` when none is).
+struct Pass {
     n: usize,
     below: usize,
-    /// OR of the bit differences between each value and its quantised value.
     mismatch: u32,
-    b0: usize,
-    b1: usize,
+    b0: i32,
+    b1: i32,
 }
 
-impl Scan<'_> {
-    #[inline(always)]
-    fn push(&mut self, z: f32) {
-        // Rounds z * 5000 to an integer with the 1.5 * 2^23 trick (no float-to-int
-        // conversion): below 2^22 units the result is the nearest integer, which for a
-        // quantised depth q / 5000 is q (its error is under 2^-23 q).
-        const MAGIC: f32 = 12_582_912.0;
-        const MAX_BITS: u32 = 0x4448_0000; // 800.0 m, well below 2^22 units
-        let bits = z.to_bits();
-        // Valid (is_valid_depth: finite and > 0) and below 800 m: bits 1..MAX_BITS.
-        if bits.wrapping_sub(1) >= MAX_BITS - 1 {
-            if bits.wrapping_sub(1) < 0x7f7f_ffff {
-                // Valid but huge: counted, and the row takes the selection path.
-                self.n += 1;
-                self.mismatch |= 1;
-            }
-            return;
-        }
-        let q = ((z * TUM_DEPTH_FACTOR as f32 + MAGIC).to_bits() as i32) - MAGIC.to_bits() as i32;
-        // Bits equal exactly when the values are (both positive and finite).
-        self.mismatch |= (q as f32 * self.inv).to_bits() ^ z.to_bits();
-        self.n += 1;
-        let b = q.wrapping_sub(self.lo);
-        if (b as u32 as usize) < BINS {
-            let b = b as usize;
-            self.hist[b] = self.hist[b].wrapping_add(1);
-            self.b0 = self.b0.min(b);
-            self.b1 = self.b1.max(b);
-        } else if b < 0 {
-            self.below += 1;
+/// One value: its bin index (`BINS` for the trash bin), whether it counts as valid,
+/// whether it lies below the window, its quantisation mismatch, and its window bin or
+/// -1. Branch-free, so the pass over a row vectorises.
+///
+/// Rounds z * 5000 to an integer with the 1.5 * 2^23 trick (no float-to-int
+/// conversion): below 2^22 units the result is the nearest integer, which for a
+/// quantised depth q / 5000 is q (its error is under 2^-23 q). Valid depths (finite
+/// and positive) below 800 m are binned; valid but larger ones are counted and force
+/// the selection path (mismatch 1); invalid ones are ignored.
+#[inline(always)]
+fn classify_one(z: f32, lo: i32, inv: f32) -> (u32, u32, u32, u32, i32) {
+    const MAGIC: f32 = 12_582_912.0;
+    const MAX_BITS: u32 = 0x4448_0000; // 800.0 m, well below 2^22 units
+    let bits = z.to_bits();
+    let small = bits.wrapping_sub(1) < MAX_BITS - 1;
+    let valid = bits.wrapping_sub(1) < 0x7f7f_ffff;
+    let q = ((z * TUM_DEPTH_FACTOR as f32 + MAGIC).to_bits() as i32)
+        .wrapping_sub(MAGIC.to_bits() as i32);
+    // Bits equal exactly when the values are (both positive and finite).
+    let mm = if small {
+        (q as f32 * inv).to_bits() ^ bits
+    } else {
+        valid as u32
+    };
+    let b = q.wrapping_sub(lo);
+    let inside = small & ((b as u32) < BINS as u32);
+    let below = small & (b < 0);
+    let idx = if inside { b as u32 } else { BINS as u32 };
+    (
+        idx,
+        valid as u32,
+        below as u32,
+        mm,
+        if inside { b } else { -1 },
+    )
+}
+
+#[inline(always)]
+fn classify_impl<const S: usize>(row: &[f32], lo: i32, inv: f32, idx: &mut [u16]) -> Pass {
+    let full = row.len() / S;
+    let (mut n, mut below, mut mismatch, mut b0, mut b1) = (0u32, 0u32, 0u32, BINS as u32, -1i32);
+    let body = &row[..full * S];
+    for (i, d) in body.chunks_exact(S).zip(idx.iter_mut()) {
+        let (k, v, bl, mm, b) = classify_one(i[0], lo, inv);
+        *d = k as u16;
+        n += v;
+        below += bl;
+        mismatch |= mm;
+        b0 = b0.min(k);
+        b1 = b1.max(b);
+    }
+    // A last partial stride still holds one value.
+    if full * S < row.len() {
+        let (k, v, bl, mm, b) = classify_one(row[full * S], lo, inv);
+        idx[full] = k as u16;
+        n += v;
+        below += bl;
+        mismatch |= mm;
+        b0 = b0.min(k);
+        b1 = b1.max(b);
+    }
+    Pass {
+        n: n as usize,
+        below: below as usize,
+        mismatch,
+        b0: b0 as i32,
+        b1,
+    }
+}
+
+/// The rare strides above 4 (the same arithmetic, a stepping loop).
+fn classify_dyn(row: &[f32], stride: usize, lo: i32, inv: f32, idx: &mut [u16]) -> Pass {
+    let (mut n, mut below, mut mismatch, mut b0, mut b1) = (0u32, 0u32, 0u32, BINS as u32, -1i32);
+    for (&z, d) in row.iter().step_by(stride).zip(idx.iter_mut()) {
+        let (k, v, bl, mm, b) = classify_one(z, lo, inv);
+        *d = k as u16;
+        n += v;
+        below += bl;
+        mismatch |= mm;
+        b0 = b0.min(k);
+        b1 = b1.max(b);
+    }
+    Pass {
+        n: n as usize,
+        below: below as usize,
+        mismatch,
+        b0: b0 as i32,
+        b1,
+    }
+}
+
+#[inline(always)]
+fn classify_portable(row: &[f32], stride: usize, lo: i32, inv: f32, idx: &mut [u16]) -> Pass {
+    match stride {
+        1 => classify_impl::<1>(row, lo, inv, idx),
+        2 => classify_impl::<2>(row, lo, inv, idx),
+        3 => classify_impl::<3>(row, lo, inv, idx),
+        4 => classify_impl::<4>(row, lo, inv, idx),
+        _ => classify_dyn(row, stride, lo, inv, idx),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn classify_avx2(row: &[f32], stride: usize, lo: i32, inv: f32, idx: &mut [u16]) -> Pass {
+    classify_portable(row, stride, lo, inv, idx)
+}
+
+/// The classifying pass over every `stride`-th value of `row` (`idx` holds
+/// `row.len().div_ceil(stride)` entries), compiled for AVX2 when the CPU has it (the
+/// same integer and f32 operations, so the same result).
+fn classify(row: &[f32], stride: usize, lo: i32, inv: f32, idx: &mut [u16]) -> Pass {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { classify_avx2(row, stride, lo, inv, idx) };
         }
     }
+    classify_portable(row, stride, lo, inv, idx)
 }
 
 #[cfg(test)]
