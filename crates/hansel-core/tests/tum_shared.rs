@@ -6,13 +6,7 @@ use hansel_core::tum::TumSequence;
 use hansel_core::{is_valid_depth, Intrinsics};
 
 fn shared_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
-    if d.join("camera.json").exists() {
-        Some(d)
-    } else {
-        eprintln!("NOTICE: {} not found, test skipped", d.display());
-        None
-    }
+    hansel_core::shared_data::tick_sequence("test skipped").map(|s| s.dir)
 }
 
 #[test]

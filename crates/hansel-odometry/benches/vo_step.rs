@@ -4,10 +4,8 @@
 //!
 //! cargo bench -p hansel-odometry --bench vo_step
 
-use std::path::PathBuf;
-
 use criterion::{criterion_group, criterion_main, Criterion};
-use hansel_core::tum::TumSequence;
+use hansel_core::shared_data;
 use hansel_core::Intrinsics;
 use hansel_odometry::features::gftt::Gftt;
 use hansel_odometry::features::orb::OrbExtractor;
@@ -16,9 +14,7 @@ use hansel_odometry::matching::match_ratio;
 use hansel_odometry::{CameraMount, VisualOdometry, VoParams};
 
 fn bench(c: &mut Criterion) {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
-    let Ok(seq) = TumSequence::open(&dir) else {
-        eprintln!("NOTICE: {} not found, benchmark skipped", dir.display());
+    let Some(seq) = shared_data::tick_sequence("benchmark skipped") else {
         return;
     };
     let (Ok(a), Ok(b)) = (seq.load(10), seq.load(11)) else {

@@ -6,17 +6,15 @@
 //! The first (reference) step is excluded by running it before the counted loop;
 //! comparing runs with two step counts gives the per-step count.
 
-use std::path::PathBuf;
-
-use hansel_core::tum::TumSequence;
 use hansel_odometry::{CameraMount, VisualOdometry, VoParams};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let method = args.next().unwrap_or_else(|| "rgbd".into());
     let n: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(200);
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
-    let seq = TumSequence::open(&dir).expect("tick-sequence");
+    let Some(seq) = hansel_core::shared_data::tick_sequence("nothing to do") else {
+        return;
+    };
     let (a, b) = (seq.load(10).expect("frame"), seq.load(11).expect("frame"));
     let params = match method.as_str() {
         "five_point" => VoParams::five_point(),

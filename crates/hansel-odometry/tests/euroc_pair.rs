@@ -8,11 +8,14 @@ use hansel_core::Intrinsics;
 use hansel_odometry::{two_view, Distortion, GrayImage, TwoViewResult};
 
 fn shared_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/euroc-mh01-pair");
+    let d = hansel_core::shared_data::data_dir("euroc-mh01-pair", "test skipped")?;
     if d.join("groundtruth.toml").exists() {
         Some(d)
     } else {
-        eprintln!("NOTICE: {} not found, test skipped", d.display());
+        eprintln!(
+            "NOTICE: {} has no groundtruth.toml, test skipped",
+            d.display()
+        );
         None
     }
 }

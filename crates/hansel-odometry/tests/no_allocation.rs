@@ -10,10 +10,8 @@
 //!   bounded here, per method.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use hansel_core::tum::TumSequence;
 use hansel_odometry::features::gftt::Gftt;
 use hansel_odometry::features::orb::OrbExtractor;
 use hansel_odometry::features::GrayImage;
@@ -62,9 +60,7 @@ fn counted<T>(f: impl FnOnce() -> T) -> (T, usize) {
 
 #[test]
 fn steady_state_steps_allocate_nothing_of_their_own() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
-    let Ok(seq) = TumSequence::open(&dir) else {
-        eprintln!("NOTICE: {} not found, test skipped", dir.display());
+    let Some(seq) = hansel_core::shared_data::tick_sequence("test skipped") else {
         return;
     };
     let frames: Vec<_> = (0..seq.len().min(30))

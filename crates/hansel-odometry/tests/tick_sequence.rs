@@ -7,13 +7,7 @@ use hansel_core::tum::TumSequence;
 use hansel_odometry::{replay, ReplayReport, VoParams};
 
 fn shared_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
-    if d.join("camera.json").exists() {
-        Some(d)
-    } else {
-        eprintln!("NOTICE: {} not found, test skipped", d.display());
-        None
-    }
+    hansel_core::shared_data::tick_sequence("test skipped").map(|s| s.dir)
 }
 
 fn summary(r: &ReplayReport) -> String {

@@ -8,21 +8,17 @@
 //! Skips with a notice where shared/ is absent.
 //! Run: `cargo bench -p hansel-perception --bench perception`.
 
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use hansel_core::shared_data;
 use hansel_core::tum::TumSequence;
 use hansel_core::RgbdFrame;
 use hansel_perception::{ObstacleReport, Perception, PerceptionParams, TrackerMode};
 
 fn frames() -> Option<(TumSequence, Vec<RgbdFrame>)> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
-    let seq = TumSequence::open(&d).ok()?;
-    let frames = (0..seq.len())
-        .map(|i| seq.load(i))
-        .collect::<Result<Vec<_>, _>>()
-        .ok()?;
+    let seq = shared_data::tick_sequence("benchmark skipped")?;
+    let frames = shared_data::load_all(&seq).ok()?;
     Some((seq, frames))
 }
 
@@ -68,7 +64,6 @@ impl Stage {
 
 fn bench(c: &mut Criterion) {
     let Some((seq, frames)) = frames() else {
-        eprintln!("NOTICE: shared/data/tick-sequence not found, benchmark skipped");
         return;
     };
     let k = seq.camera.intrinsics();

@@ -9,12 +9,7 @@ use hansel_core::{Pose3, RgbdFrame};
 
 /// `shared/data/tick-sequence`, or `None` (with a notice) where shared/ is absent.
 pub fn tick_sequence() -> Option<TumSequence> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tick-sequence");
-    if !d.join("camera.json").exists() {
-        eprintln!("NOTICE: {} not found, test skipped", d.display());
-        return None;
-    }
-    Some(TumSequence::open(&d).expect("tick-sequence opens"))
+    hansel_core::shared_data::tick_sequence("test skipped")
 }
 
 pub fn fixture(name: &str) -> PathBuf {
@@ -102,7 +97,5 @@ pub fn box_depth(
 }
 
 pub fn load_all(seq: &TumSequence) -> Vec<RgbdFrame> {
-    (0..seq.len())
-        .map(|i| seq.load(i).expect("frame loads"))
-        .collect()
+    hansel_core::shared_data::load_all(seq).expect("frames load")
 }

@@ -1,0 +1,155 @@
+//! The steady state of the whole `Controller::tick` allocates nothing in its hot
+//! buffers. A counting global allocator (this test binary's own; the binary holds this
+//! one test, so no other thread allocates meanwhile) counts every `alloc`,
+//! `alloc_zeroed` and `realloc` while armed, and a [`StageProbe`] attributes the count
+//! to the stage of the tick that made it.
+//!
+//! Frames come from the simulator (always available): the oval in the office, driven
+//! by the ground-truth follower, rendered before counting, 20 Hz stamps.
+//!
+//! Asserted after a warm-up:
+//! - Monitor, hsv+masks, floor model, components, obstacles and the Plan stage
+//!   (decision layer, actuation): zero allocations on every tick that emits no event
+//!   (an event is a `Vec` push by design; none is expected here, and the test checks
+//!   that the plain following ticks are the ones counted).
+//! - VO: only the allocations inside kornia-3d's minimal solver remain: the rgbd
+//!   method's AP3P (`solve_ap3p_multi`) returns a `Vec` of solutions per RANSAC sample,
+//!   so at most one allocation per RANSAC iteration; the bound asserted is
+//!   `max_iters` of the PnP RANSAC per tick (measured counts are printed).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use hansel_control::{Behaviour, ControlParams, Controller, StageProbe, TickStage};
+use hansel_core::{Intrinsics, RgbdFrame, Stamp};
+use hansel_odometry::CameraMount;
+use hansel_sim::follower::PurePursuit;
+use hansel_sim::{builtin, EpisodeConfig, FaultKind, Simulation};
+
+struct Counting;
+
+static ARMED: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        System.alloc(layout)
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        System.alloc_zeroed(layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        System.realloc(ptr, layout, new_size)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const STAGES: usize = 7;
+
+fn index(s: TickStage) -> usize {
+    match s {
+        TickStage::Monitor => 0,
+        TickStage::HsvMasks => 1,
+        TickStage::FloorModel => 2,
+        TickStage::Components => 3,
+        TickStage::Obstacles => 4,
+        TickStage::Odometry => 5,
+        TickStage::Plan => 6,
+    }
+}
+
+/// Allocations per stage: the counter's value when each stage ends, minus the last.
+struct AllocProbe {
+    last: usize,
+    per_stage: [usize; STAGES],
+}
+
+impl StageProbe for AllocProbe {
+    fn stage_done(&mut self, stage: TickStage) {
+        let now = ALLOCS.load(Ordering::Relaxed);
+        self.per_stage[index(stage)] += now - self.last;
+        self.last = now;
+    }
+}
+
+#[test]
+fn steady_state_ticks_allocate_only_in_the_vo_solver() {
+    let scene = Arc::new(builtin::scene("oval", "office").expect("built-in scene"));
+    let mut sim =
+        Simulation::new(scene.clone(), EpisodeConfig::new(3, FaultKind::None)).expect("episode");
+    let pp = PurePursuit::default();
+    let mut frames = vec![];
+    for _ in 0..70 {
+        let mut f = RgbdFrame::blank(640, 480);
+        sim.render(&mut f);
+        frames.push(f);
+        let cmd = pp.command(&scene.course, &sim.robot().pose, &sim.config().robot);
+        sim.step(cmd);
+    }
+    for (i, f) in frames.iter_mut().enumerate() {
+        f.stamp = Stamp::from_secs(0.05 * (i + 1) as f64);
+    }
+    let params = ControlParams::load("tuned").expect("tuned profile");
+    let max_iters = params.odometry.pnp_max_iters;
+    let mut ctl =
+        Controller::new(Intrinsics::paper(), CameraMount::default(), params).expect("controller");
+    // Warm-up: the floor model's 20 frames, and every buffer at its working size.
+    let warm = 30;
+    for f in &frames[..warm] {
+        ctl.tick(f);
+    }
+    let mut totals = [0usize; STAGES];
+    let mut max_vo = 0usize;
+    let mut counted = 0usize;
+    for f in &frames[warm..] {
+        ALLOCS.store(0, Ordering::SeqCst);
+        let mut probe = AllocProbe {
+            last: 0,
+            per_stage: [0; STAGES],
+        };
+        ARMED.store(true, Ordering::SeqCst);
+        let out = ctl.tick_probed(f, &mut probe);
+        ARMED.store(false, Ordering::SeqCst);
+        // The output (its event Vec, empty here) is dropped outside the counted region.
+        assert!(
+            out.events.is_empty(),
+            "plain following emits no event: {out:?}"
+        );
+        assert_eq!(out.behaviour, Behaviour::Follow, "{out:?}");
+        counted += 1;
+        for (t, n) in totals.iter_mut().zip(probe.per_stage) {
+            *t += n;
+        }
+        max_vo = max_vo.max(probe.per_stage[index(TickStage::Odometry)]);
+        let vo = index(TickStage::Odometry);
+        for (k, &n) in probe.per_stage.iter().enumerate() {
+            if k != vo {
+                assert_eq!(n, 0, "stage {k} allocated {n} times: {:?}", probe.per_stage);
+            }
+        }
+        assert!(
+            probe.per_stage[vo] <= max_iters,
+            "VO allocated {} times (bound {max_iters})",
+            probe.per_stage[vo]
+        );
+    }
+    eprintln!(
+        "{counted} steady-state ticks; allocations per stage [monitor, hsv, floor, components, obstacles, vo, plan]: {totals:?}; VO at most {max_vo} in one tick ({:.1} per tick)",
+        totals[index(TickStage::Odometry)] as f64 / counted as f64
+    );
+}
