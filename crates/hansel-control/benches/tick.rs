@@ -6,6 +6,11 @@
 //! `tuned` (rgbd) and `paper` (five-point). Skips with a notice where shared/ is absent.
 //!
 //! cargo bench -p hansel-control --bench tick
+//!
+//! With `HANSEL_BENCH_CLOCK=cpu` each tick is timed on the thread's CPU clock
+//! (`CLOCK_THREAD_CPUTIME_ID`) instead of the wall clock, so that on a shared, loaded
+//! machine the time spent preempted is not counted (criterion still reports it as
+//! "time").
 
 use std::time::{Duration, Instant};
 
@@ -14,7 +19,22 @@ use hansel_control::{ControlParams, Controller};
 use hansel_core::shared_data;
 use hansel_odometry::CameraMount;
 
+/// The thread's CPU time.
+fn thread_cpu() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a valid out-pointer.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
 fn bench(c: &mut Criterion) {
+    let cpu = std::env::var("HANSEL_BENCH_CLOCK").is_ok_and(|v| v == "cpu");
+    if cpu {
+        eprintln!("tick: timed on the thread's CPU clock (HANSEL_BENCH_CLOCK=cpu)");
+    }
     let Some(seq) = shared_data::tick_sequence("benchmark skipped") else {
         return;
     };
@@ -34,9 +54,17 @@ fn bench(c: &mut Criterion) {
                     }
                     let f = &frames[i % frames.len()];
                     i += 1;
-                    let t0 = Instant::now();
-                    let out = ctl.tick(f);
-                    t += t0.elapsed();
+                    let out = if cpu {
+                        let t0 = thread_cpu();
+                        let out = ctl.tick(f);
+                        t += thread_cpu() - t0;
+                        out
+                    } else {
+                        let t0 = Instant::now();
+                        let out = ctl.tick(f);
+                        t += t0.elapsed();
+                        out
+                    };
                     criterion::black_box(out);
                 }
                 t
