@@ -115,7 +115,7 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
 impl ConnectedComponents {
     /// Buffers reserved for `RUNS` runs and `BLOBS` components up front, so that a frame
     /// with more of them than any frame before does not reallocate in the steady state
-    /// (about 100 kB; a mask with more runs still works and grows the buffers).
+    /// (about 260 kB; a mask with more runs still works and grows the buffers).
     pub fn new() -> ConnectedComponents {
         const RUNS: usize = 8192;
         const BLOBS: usize = 1024;
