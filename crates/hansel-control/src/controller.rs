@@ -9,7 +9,10 @@
 
 use hansel_core::{Detections, Intrinsics, Pose2, RgbdFrame, Stamp, WheelCommand};
 use hansel_odometry::{CameraMount, LineMap, StepOutcome, VisualOdometry};
-use hansel_perception::{LineObservation, LineSource, ObstacleReport, Perception, TrackerMode};
+use hansel_perception::{
+    BlobStats, LineObservation, LineSource, Obstacle, ObstacleReport, ObstacleSource, Perception,
+    Side, TrackerMode,
+};
 use serde::Serialize;
 
 use crate::decision::{Cues, DecisionLayer, LineCue, Phase, Threat};
@@ -21,6 +24,8 @@ use crate::ControlError;
 const ROBOT_HALF_WIDTH_M: f64 = 0.07;
 /// A forward command (wheel fraction) below which the robot counts as not driving.
 const MIN_FORWARD: f64 = 0.05;
+/// Candidate pixels within this of an obstacle's median depth belong to it, metres.
+const OBSTACLE_DEPTH_TOL_M: f32 = 0.35;
 /// The JetBot's wheel separation, metres (PROTOCOL.md), for the path's curvature.
 const WHEEL_SEPARATION_M: f64 = 0.12;
 
@@ -71,6 +76,11 @@ pub struct Diagnostics {
     pub vo_pose: Pose2,
     pub crumbs: usize,
     pub mode: Option<&'static str>,
+    /// The side a corner ahead leaves the image on (see `LineCue::exit`).
+    pub corner_exit: Option<&'static str>,
+    pub near_top_px: Option<u32>,
+    /// The nearest obstacle's box columns and rows, pixels.
+    pub obstacle_box_px: Option<[f32; 4]>,
 }
 
 /// The result of one tick.
@@ -100,6 +110,9 @@ pub struct Controller {
     near_continued: bool,
     /// The command of the previous tick (the predicted path's curvature).
     last_command: WheelCommand,
+    /// The side the corner ahead leaves the image on, while the near blob ends in the
+    /// near field.
+    corner_exit: Option<Side>,
 }
 
 impl Controller {
@@ -123,6 +136,7 @@ impl Controller {
             k,
             params,
             near_continued: true,
+            corner_exit: None,
         })
     }
 
@@ -203,7 +217,7 @@ impl Controller {
         {
             return self.safe_stop(now, format!("obstacles: {e}"), events, diag);
         }
-        let threat = self.threat();
+        let threat = self.threat(frame);
         probe.stage_done(TickStage::Obstacles);
         match self.vo.step(frame) {
             Ok(step) => {
@@ -234,11 +248,32 @@ impl Controller {
         } else {
             (line.source, line.lateral_error())
         };
+        // A corner seen ahead stays the corner (its side as first told) until a near
+        // blob runs on to the far field again: as the corner nears the bottom of the
+        // image the blob stops touching the edge it leaves by.
+        if let (LineSource::Near, Some(b)) = (line.source, line.near) {
+            self.corner_exit = if self.near_continued {
+                None
+            } else {
+                self.corner_exit.or(exit_side(&b, self.k.width))
+            };
+        }
+        let exit = match line.source {
+            LineSource::Near => self.corner_exit,
+            _ => None,
+        };
+        let error = match (exit, line.near) {
+            (Some(side), Some(b)) if self.params.line_following.corner_steer_incoming => {
+                Some(incoming_error(&b, side, self.k.width))
+            }
+            _ => error,
+        };
         let cue = LineCue {
             source,
             error,
             confirming: line.confirmation.confirmed(),
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
+            exit,
         };
         let cues = Cues {
             stamp: now,
@@ -268,6 +303,15 @@ impl Controller {
         diag.threat_m = threat;
         diag.vo_pose = self.pose;
         diag.crumbs = self.line_map.len();
+        diag.corner_exit = cue.exit.map(|s| match s {
+            Side::Left => "left",
+            Side::Right => "right",
+        });
+        diag.near_top_px = line.near.map(|b| b.bbox.y);
+        diag.obstacle_box_px = self
+            .report
+            .nearest()
+            .map(|o| [o.bbox.x0, o.bbox.y0, o.bbox.x1, o.bbox.y1]);
         TickOutput {
             command,
             behaviour,
@@ -303,29 +347,79 @@ impl Controller {
     ///
     /// A robot that is not driving forward (spinning in place in Stage 1, pivoting,
     /// stopped) is driving into nothing: it sees no threat.
-    fn threat(&self) -> Option<f64> {
+    fn threat(&self, frame: &RgbdFrame) -> Option<f64> {
         let c = self.last_command;
         if 0.5 * (c.left + c.right) <= MIN_FORWARD {
             return None;
         }
         let half = ROBOT_HALF_WIDTH_M + self.params.avoidance.threat_clearance_m;
         let kappa = self.path_curvature();
+        let relevant = self.params.avoidance.resume_clearance_m;
         self.report
             .obstacles
             .iter()
             .filter(|o| {
                 let z = o.distance_m as f64;
+                if !z.is_finite() {
+                    return false;
+                }
+                // Past the resume clearance an obstacle changes nothing; nearer, the
+                // columns it really occupies.
+                let (x0, x1) = if z <= relevant {
+                    self.occupied_columns(o, frame)
+                } else {
+                    (o.bbox.x0 as f64, o.bbox.x1 as f64)
+                };
                 // Lateral extent in metres, positive to the robot's left.
-                let left = -(o.bbox.x0 as f64 - self.k.cx) * z / self.k.fx;
-                let right = -(o.bbox.x1 as f64 - self.k.cx) * z / self.k.fx;
+                let left = -(x0 - self.k.cx) * z / self.k.fx;
+                let right = -(x1 - self.k.cx) * z / self.k.fx;
                 // The arc's lateral offset at distance z: y = kappa z^2 / 2.
                 let arc = 0.5 * kappa * z * z;
-                z.is_finite() && left >= arc - half && right <= arc + half
+                left >= arc - half && right <= arc + half
             })
             .map(|o| o.distance_m as f64)
             .fold(None, |best: Option<f64>, d| {
                 Some(best.map_or(d, |b| b.min(d)))
             })
+    }
+
+    /// The columns `[x0, x1)` of a geometric obstacle's box that hold candidate pixels
+    /// at its distance (within `OBSTACLE_DEPTH_TOL_M` of its median depth). One
+    /// connected component can join a near box with something far behind it (in the
+    /// factory hall the shelving 3 m away, which the top rows see below the floor's
+    /// depth there): the box would then reach across the robot's path. The candidate
+    /// box itself is kept when no pixel qualifies, and for detector boxes.
+    fn occupied_columns(&self, o: &Obstacle, frame: &RgbdFrame) -> (f64, f64) {
+        let whole = (o.bbox.x0 as f64, o.bbox.x1 as f64);
+        if o.source != ObstacleSource::Geometric {
+            return whole;
+        }
+        let det = &self.perception.obstacles;
+        let (c0, c1) = det.corridor();
+        let cw = c1 - c0;
+        let mask = det.candidate_mask();
+        let w = frame.width as usize;
+        let h = mask.len() / cw.max(1);
+        let (bx0, bx1) = (o.bbox.x0.max(0.0) as usize, o.bbox.x1.max(0.0) as usize);
+        let (by0, by1) = (o.bbox.y0.max(0.0) as usize, o.bbox.y1.max(0.0) as usize);
+        let (xa, xb) = (bx0.max(c0), bx1.min(c1));
+        let (ya, yb) = (by0, by1.min(h));
+        let (lo, hi) = (
+            o.distance_m - OBSTACLE_DEPTH_TOL_M,
+            o.distance_m + OBSTACLE_DEPTH_TOL_M,
+        );
+        let mut found: Option<(usize, usize)> = None;
+        for y in ya..yb {
+            let mrow = &mask[y * cw..(y + 1) * cw];
+            let drow = &frame.depth_m[y * w..(y + 1) * w];
+            for x in xa..xb {
+                let z = drow[x];
+                if mrow[x - c0] != 0 && z >= lo && z <= hi {
+                    found = Some(found.map_or((x, x), |(a, b)| (a.min(x), b.max(x))));
+                }
+            }
+        }
+        found.map_or(whole, |(a, b)| (a as f64, (b + 1) as f64))
     }
 
     /// Curvature (1/m, positive turning left) of the last command's arc, 0 when it was
@@ -358,6 +452,46 @@ impl Controller {
             diagnostics: diag,
         }
     }
+}
+
+/// Where a near blob that ends inside the near field (a corner ahead) leaves the
+/// image: the side edge it touches, if exactly one; else the side its bounding box
+/// reaches farther from its centroid (an L-shaped blob's mass sits on the incoming
+/// segment, its box reaches out along the outgoing one); else unknown.
+fn exit_side(b: &BlobStats, width: u32) -> Option<Side> {
+    const EDGE_PX: u32 = 2;
+    let left = b.bbox.x <= EDGE_PX;
+    let right = b.bbox.x + b.bbox.width + EDGE_PX >= width;
+    match (left, right) {
+        (true, false) => Some(Side::Left),
+        (false, true) => Some(Side::Right),
+        _ => {
+            let w = b.bbox.width as f64;
+            let off = b.centroid_px[0] - (b.bbox.x as f64 + 0.5 * w);
+            if off > 0.1 * w {
+                Some(Side::Left)
+            } else if off < -0.1 * w {
+                Some(Side::Right)
+            } else {
+                None
+            }
+        }
+    }
+}
+
+/// e_k of the incoming segment of a corner's blob that leaves the image on `exit`: its
+/// edge on the other side, less half the line's width near the bottom of the image.
+fn incoming_error(b: &BlobStats, exit: Side, width: u32) -> f64 {
+    /// Half the 0.05 m line's width in the lower near field, pixels.
+    const HALF_LINE_PX: f64 = 55.0;
+    let x0 = b.bbox.x as f64;
+    let x1 = x0 + b.bbox.width as f64;
+    let x = match exit {
+        Side::Left => (x1 - HALF_LINE_PX).max(x0),
+        Side::Right => (x0 + HALF_LINE_PX).min(x1),
+    };
+    let half = width as f64 / 2.0;
+    (x - half) / half
 }
 
 fn source_name(s: LineSource) -> &'static str {

@@ -4,6 +4,18 @@
 //! and returns a command; it owns no perception, no odometry and no clock, so it can
 //! be driven by scripted inputs (see the tests).
 //!
+//! Corners (P2, before any grace window): the camera sees the floor from 0.24 m ahead
+//! of the axle inside a 58 deg view, so at a sharp corner (the courses turn up to 127
+//! deg) the outgoing segment is out of view while the robot reaches the apex. A near
+//! blob that ends inside the near field and leaves the image on one side (`LineCue::
+//! exit`) marks a corner ahead; the robot slows (`corner_speed_scale`), and when the
+//! blob has left the view it drives on straight for `corner_advance_s` (to the apex),
+//! then pivots toward that side at `corner_turn` for up to `corner_pivot_s`. The line's
+//! absence is expected meanwhile; the grace window starts after the manoeuvre (and
+//! keeps pivoting), so a corner the pivot finds is no loss. A line that ran on to the
+//! far field and vanished (a dropout, a fault) is no corner: the grace window keeps the
+//! last command as before.
+//!
 //! Algorithm "recovery" as implemented:
 //!
 //! 1. The line cues (near or far mask) absent for the grace window (0.6 s) with no
@@ -24,6 +36,12 @@
 //! 4. Stage 1 out of time: one more attempt spent; at N_max (3) attempts, stop and fail
 //!    (`budget_exhausted`). Otherwise Stage 2: drive to the nearest breadcrumb more than
 //!    0.10 m away (Eq. nav, T_step 8 s), then Stage 1 again.
+//!
+//! With `reject_reversed` (tuned) a confirming frame counts only while the VO heading
+//! faces the way the line runs: within `reacquire_heading_limit_deg` of the heading it
+//! was last followed at (after a Stage 2 arrival, of the crumb's heading), or up to
+//! `reversal_limit_deg` toward the side of a corner seen before the loss. Stage 1 also
+//! spins toward that corner's side first.
 
 use hansel_core::{Pose2, Stamp, WheelCommand};
 use hansel_odometry::LineMap;
@@ -56,6 +74,9 @@ pub struct LineCue {
     pub confirming: bool,
     /// A near blob of at least `candidate_area_px` is in view.
     pub candidate: bool,
+    /// The near blob ends inside the near field (a corner ahead) and the line leaves
+    /// it on this side of the image: where the outgoing segment is.
+    pub exit: Option<Side>,
 }
 
 impl LineCue {
@@ -65,6 +86,7 @@ impl LineCue {
             error: None,
             confirming: false,
             candidate: false,
+            exit: None,
         }
     }
     pub fn visible(&self) -> bool {
@@ -130,8 +152,16 @@ pub struct DecisionLayer {
     last_seen_right: bool,
     last_follow: WheelCommand,
     last_tick: Option<Stamp>,
-    /// The VO heading when the line was last followed (for `reject_reversed`).
-    heading_at_loss: f64,
+    /// The VO heading when the line was last followed (for `reject_reversed`): the
+    /// direction the line is expected to run on reacquisition; none when the line was
+    /// never followed (a start where the camera cannot see it).
+    heading_at_loss: Option<f64>,
+    /// The line has been followed at least once.
+    followed_once: bool,
+    /// The side of the corner the last near blob showed (its `exit`), if any.
+    corner_side: Option<Side>,
+    /// `corner_side` when the line went out of view: the side the course turns to.
+    corner_at_loss: Option<Side>,
 }
 
 /// The decision of one tick.
@@ -155,7 +185,10 @@ impl DecisionLayer {
             last_seen_right: false,
             last_follow: WheelCommand::STOP,
             last_tick: None,
-            heading_at_loss: 0.0,
+            heading_at_loss: None,
+            followed_once: false,
+            corner_side: None,
+            corner_at_loss: None,
         }
     }
 
@@ -226,7 +259,8 @@ impl DecisionLayer {
         } else if self.lost_since.is_none() {
             self.lost_since = Some(cues.stamp);
             if self.phase == Phase::Following {
-                self.heading_at_loss = cues.pose.theta;
+                self.heading_at_loss = self.followed_once.then_some(cues.pose.theta);
+                self.corner_at_loss = self.corner_side;
                 events.push(Event::GraceStarted {
                     t_s: secs(cues.stamp),
                 });
@@ -323,8 +357,17 @@ impl DecisionLayer {
     fn pd(&mut self, cues: &Cues) -> Option<Plan> {
         let e = cues.line.error.filter(|_| cues.line.visible())?;
         let far = cues.line.source == LineSource::Far;
-        let cmd = pd_command(&self.p.line_following, e, self.e_prev, far);
+        let lf = &self.p.line_following;
+        if !far {
+            self.corner_side = cues.line.exit;
+        }
+        let mut scale = if far { lf.far_speed_scale } else { 1.0 };
+        if cues.line.exit.is_some() {
+            scale *= lf.corner_speed_scale;
+        }
+        let cmd = pd_command(lf, e, self.e_prev, scale);
         self.e_prev = e;
+        self.followed_once = true;
         self.last_seen_right = e > 0.0;
         self.last_follow = cmd;
         Some(Plan {
@@ -342,10 +385,37 @@ impl DecisionLayer {
         if let Some(plan) = self.pd(cues) {
             return plan;
         }
-        let since = self.lost_since.unwrap_or(now);
-        if now.secs_since(since) < self.p.recovery.grace_s - 1e-9 {
-            let lf = &self.p.line_following;
-            let command = if lf.grace_turn > 0.0 {
+        let absent = now.secs_since(self.lost_since.unwrap_or(now));
+        let lf = &self.p.line_following;
+        let corner = self.corner_at_loss.filter(|_| lf.corner_turn > 0.0);
+        let pivot = |side: Side| {
+            let s = match side {
+                Side::Left => lf.corner_turn,
+                Side::Right => -lf.corner_turn,
+            };
+            twist(0.0, s, lf.wheel_max)
+        };
+        // The corner manoeuvre: the line was seen to run into a corner, so its absence
+        // is expected until the robot has turned there; the grace window follows it.
+        let corner_window = corner.map_or(0.0, |_| lf.corner_advance_s + lf.corner_pivot_s);
+        if let Some(side) = corner {
+            if absent < corner_window - 1e-9 {
+                let command = if absent < lf.corner_advance_s - 1e-9 {
+                    twist(lf.v_base * lf.corner_speed_scale, 0.0, lf.wheel_max)
+                } else {
+                    pivot(side)
+                };
+                return Plan {
+                    command,
+                    behaviour: Behaviour::Corner,
+                };
+            }
+        }
+        if absent < corner_window + self.p.recovery.grace_s - 1e-9 {
+            let command = if let Some(side) = corner {
+                // Still turning toward the outgoing segment.
+                pivot(side)
+            } else if lf.grace_turn > 0.0 {
                 let s = if self.last_seen_right {
                     -lf.grace_turn
                 } else {
@@ -374,7 +444,10 @@ impl DecisionLayer {
 
     fn spin_clockwise(&self) -> bool {
         match self.p.recovery.spin_direction {
-            SpinDirection::LastSeen => self.last_seen_right,
+            SpinDirection::LastSeen => match self.corner_at_loss {
+                Some(side) => side == Side::Right,
+                None => self.last_seen_right,
+            },
             SpinDirection::Left => false,
         }
     }
@@ -412,12 +485,28 @@ impl DecisionLayer {
         }
     }
 
-    /// True when `reject_reversed` is on and the robot faces back along the line.
+    /// True when `reject_reversed` is on and the robot does not face the way the line
+    /// is expected to run: more than `reacquire_heading_limit_deg` from the heading the
+    /// line was last followed at, except toward the side of a corner seen before the
+    /// loss, where the outgoing segment may be up to `reversal_limit_deg` round.
     fn reversed(&self, cues: &Cues) -> bool {
         let r = &self.p.recovery;
-        r.reject_reversed
-            && hansel_core::pose::wrap_angle(cues.pose.theta - self.heading_at_loss).abs()
-                > r.reversal_limit_deg.to_radians()
+        let Some(expected) = self.heading_at_loss.filter(|_| r.reject_reversed) else {
+            return false;
+        };
+        // Positive: turned left of the expected direction.
+        let dev = hansel_core::pose::wrap_angle(cues.pose.theta - expected);
+        let straight = r.reacquire_heading_limit_deg.to_radians();
+        let corner = r
+            .reversal_limit_deg
+            .max(r.reacquire_heading_limit_deg)
+            .to_radians();
+        let (left, right) = match self.corner_at_loss {
+            Some(Side::Left) => (corner, straight),
+            Some(Side::Right) => (straight, corner),
+            None => (straight, straight),
+        };
+        dev > left || dev < -right
     }
 
     fn reacquired(&mut self, cycle: u32, stage: u8, now: Stamp, events: &mut Vec<Event>) -> Plan {
@@ -598,6 +687,10 @@ impl DecisionLayer {
         now: Stamp,
         events: &mut Vec<Event>,
     ) -> Plan {
+        // At the crumb the line runs the crumb's way: that is what a reacquisition
+        // must face from now on.
+        self.heading_at_loss = Some(target.theta);
+        self.corner_at_loss = None;
         if self.p.recovery.align_to_crumb_heading {
             self.phase = Phase::AlignCrumb {
                 cycle,
@@ -651,6 +744,8 @@ impl DecisionLayer {
             self.lost_since = None;
             self.post_relax_until = Some(now.add_secs(self.p.recovery.post_relax_s));
             self.e_prev = cues.line.error.unwrap_or(0.0);
+            self.corner_side = None;
+            self.corner_at_loss = None;
             // This tick already follows.
             return self.pd(cues).unwrap_or(Plan {
                 command: WheelCommand::STOP,

@@ -16,6 +16,9 @@ pub enum Behaviour {
     /// last line-following command (a brief dropout should not jerk it; see
     /// `decision.rs`).
     Grace,
+    /// The line ran into a corner and left the view: drive on to the corner, then pivot
+    /// toward the side the outgoing segment left the image by (before the grace window).
+    Corner,
     /// P1: an obstacle within d_warn: slow and steer toward the larger gap.
     AvoidWarn,
     /// P1: an obstacle within d_near: bounded pivot in place.

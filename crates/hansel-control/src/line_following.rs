@@ -16,12 +16,11 @@ use hansel_core::WheelCommand;
 use crate::params::LineFollowingParams;
 
 /// One PD step: the wheel command for error `e` after `e_prev`.
-pub fn pd_command(p: &LineFollowingParams, e: f64, e_prev: f64, far_only: bool) -> WheelCommand {
+/// `speed_scale` multiplies v_k (`far_speed_scale` when only the far mask holds the
+/// line, `corner_speed_scale` while a corner is in view).
+pub fn pd_command(p: &LineFollowingParams, e: f64, e_prev: f64, speed_scale: f64) -> WheelCommand {
     let u = p.kp * e + p.kd * (e - e_prev) / p.dt_s;
-    let mut v = p.v_base * p.v_min.max(1.0 - p.beta * e.abs());
-    if far_only {
-        v *= p.far_speed_scale;
-    }
+    let v = p.v_base * p.v_min.max(1.0 - p.beta * e.abs()) * speed_scale;
     WheelCommand::new(v + u, v - u).clipped(p.wheel_max)
 }
 
@@ -38,16 +37,16 @@ mod tests {
     fn pd_matches_the_equations() {
         let p = LineFollowingParams::default();
         // e = 0.2 after 0.1: u = 0.9 * 0.2 + 0.1 * 0.1 / 0.05 = 0.38; v = 0.5 * 0.88 = 0.44.
-        let c = pd_command(&p, 0.2, 0.1, false);
+        let c = pd_command(&p, 0.2, 0.1, 1.0);
         assert!(
             (c.left - 0.82).abs() < 1e-12 && (c.right - 0.06).abs() < 1e-12,
             "{c:?}"
         );
         // Far-field only: v scaled by 0.65.
-        let c = pd_command(&p, 0.0, 0.0, true);
+        let c = pd_command(&p, 0.0, 0.0, p.far_speed_scale);
         assert!((c.left - 0.325).abs() < 1e-12 && (c.right - 0.325).abs() < 1e-12);
         // Large errors: v floors at v_base * v_min and wheels clip at the limit.
-        let c = pd_command(&p, 1.0, -1.0, false);
+        let c = pd_command(&p, 1.0, -1.0, 1.0);
         assert_eq!(c.left, 1.0);
         assert!(c.right >= -1.0);
     }

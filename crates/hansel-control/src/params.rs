@@ -48,6 +48,33 @@ pub struct LineFollowingParams {
     /// far blob is another segment of the course, so it is treated as no line (grace).
     /// `inf` is the paper's literal fallback (any far blob once the near one is gone).
     pub far_needs_continuation_px: f64,
+    /// Grace-window pivot at a corner (unstated by the paper; 0.35): when the last near
+    /// blob ended inside the near field (a corner ahead, see `far_needs_continuation_px`)
+    /// and the line then leaves the view, the outgoing segment lies beside the camera's
+    /// 58 deg view on the side the blob left the image (up to 127 deg of turn on these
+    /// courses). The grace window then turns in place toward that side at this wheel
+    /// fraction instead of keeping the last command; a straight line hidden by a dropout
+    /// (its blob ran on to the far field) keeps the last command as before. 0: off.
+    pub corner_turn: f64,
+    /// v_k scale while the near blob shows a corner ahead (unstated: 1.0). 0.6 with the
+    /// centroid's e_k still cut `arrows`' 90 deg corners by 0.15 m (150 s, office).
+    pub corner_speed_scale: f64,
+    /// When a corner's blob leaves the view (its apex then lies about 0.24 m ahead of
+    /// the axle, under the camera's nearest visible row), drive straight on at
+    /// `v_base * corner_speed_scale` this long before the corner pivot (unstated).
+    pub corner_advance_s: f64,
+    /// Longest corner pivot before the grace window starts (unstated): 150 deg at
+    /// `corner_turn` 0.35 (2.9 rad/s) takes 0.9 s.
+    pub corner_pivot_s: f64,
+    /// While a corner is ahead, steer on the incoming segment (the blob's edge away
+    /// from the exit side, less half the line's width) instead of the blob's centroid,
+    /// which the outgoing segment pulls toward the inside of the turn: the robot then
+    /// cuts 90 deg corners by 0.13 m and meets the boxes placed beside them (unstated
+    /// for corners, so on in both profiles: true). On `arrows` (office) with the
+    /// centroid, the box beside the (2.4, 0) corner came within the predicted path,
+    /// P1 pivoted the robot off the course and it followed the far field across to the
+    /// V notch (max tracking error 0.62 m, 60 s and 150 s); with it, max 0.12 m.
+    pub corner_steer_incoming: bool,
 }
 
 impl Default for LineFollowingParams {
@@ -63,6 +90,11 @@ impl Default for LineFollowingParams {
             far_speed_scale: 0.65,
             grace_turn: 0.0,
             far_needs_continuation_px: 12.0,
+            corner_turn: 0.35,
+            corner_speed_scale: 1.0,
+            corner_advance_s: 0.6,
+            corner_pivot_s: 0.9,
+            corner_steer_incoming: true,
         }
     }
 }
@@ -193,6 +225,12 @@ pub struct RecoveryParams {
     /// (about 127 deg of turn) and refuses the way back (180 deg).
     pub reject_reversed: bool,
     pub reversal_limit_deg: f64,
+    /// With `reject_reversed`: without a corner seen before the loss, a confirmation
+    /// must face within this of the heading the line was last followed at (after a
+    /// Stage 2 arrival, of the crumb's heading). Ground truth calls a reacquisition
+    /// more than 60 deg off the line's direction false. Toward the side of a corner
+    /// seen before the loss, `reversal_limit_deg` applies instead.
+    pub reacquire_heading_limit_deg: f64,
 }
 
 impl Default for RecoveryParams {
@@ -223,6 +261,7 @@ impl Default for RecoveryParams {
             push_pose_on_loss: true,
             reject_reversed: false,
             reversal_limit_deg: 150.0,
+            reacquire_heading_limit_deg: 150.0,
         }
     }
 }
@@ -351,6 +390,20 @@ impl ControlParams {
         check("line_following.v_min", l.v_min, 0.0, 1.0)?;
         check("line_following.beta", l.beta, 0.0, 10.0)?;
         check("line_following.wheel_max", l.wheel_max, 0.0, 1.0)?;
+        check("line_following.corner_turn", l.corner_turn, 0.0, 1.0)?;
+        check(
+            "line_following.corner_speed_scale",
+            l.corner_speed_scale,
+            0.0,
+            1.0,
+        )?;
+        check(
+            "line_following.corner_advance_s",
+            l.corner_advance_s,
+            0.0,
+            10.0,
+        )?;
+        check("line_following.corner_pivot_s", l.corner_pivot_s, 0.0, 10.0)?;
         check(
             "line_following.far_speed_scale",
             l.far_speed_scale,
@@ -400,6 +453,12 @@ impl ControlParams {
         check("recovery.nav_speed_max", r.nav_speed_max, 0.0, 1.0)?;
         check("recovery.nav_align_deg", r.nav_align_deg, 0.0, 180.0)?;
         check("recovery.arrive_m", r.arrive_m, 0.001, 1.0)?;
+        check(
+            "recovery.reacquire_heading_limit_deg",
+            r.reacquire_heading_limit_deg,
+            0.0,
+            180.0,
+        )?;
         check(
             "recovery.candidate_spin_fraction",
             r.candidate_spin_fraction,

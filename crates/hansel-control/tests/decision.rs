@@ -41,6 +41,7 @@ fn line(e: f64) -> LineCue {
         error: Some(e),
         confirming: true,
         candidate: true,
+        exit: None,
     }
 }
 
@@ -57,6 +58,7 @@ fn seen() -> LineCue {
         error: Some(0.1),
         confirming: false,
         candidate: false,
+        exit: None,
     }
 }
 
@@ -67,6 +69,7 @@ fn candidate() -> LineCue {
         error: Some(0.1),
         confirming: false,
         candidate: true,
+        exit: None,
     }
 }
 
@@ -76,6 +79,7 @@ fn far(e: f64) -> LineCue {
         error: Some(e),
         confirming: false,
         candidate: false,
+        exit: None,
     }
 }
 
@@ -1066,8 +1070,8 @@ fn tuned_refuses_confirmations_facing_back_along_the_line() {
     for t in s.run(3 * n, confirming()) {
         assert_eq!(t.behaviour(), Behaviour::Spin, "{t:?}");
     }
-    // Within the limit (a sharp corner's outgoing branch): accepted.
-    s.pose.theta = wrap_angle(heading + (r.reversal_limit_deg - 2.0).to_radians());
+    // Within the limit of the line's direction (no corner was seen): accepted.
+    s.pose.theta = wrap_angle(heading + (r.reacquire_heading_limit_deg - 2.0).to_radians());
     let t = s.run_until(confirming(), n, |e| matches!(e, Event::Reacquired { .. }));
     assert!(t.has(|e| matches!(e, Event::Reacquired { stage: 1, .. })));
 
@@ -1080,4 +1084,202 @@ fn tuned_refuses_confirmations_facing_back_along_the_line() {
     let c0 = s.next;
     let t = s.run_until(confirming(), n, |e| matches!(e, Event::Reacquired { .. }));
     assert_eq!(t.k, c0 + n - 1);
+}
+
+// =====================================================================================
+// Corners: the line seen to run into a corner, then out of view
+// =====================================================================================
+
+/// The near blob of a corner ahead whose outgoing segment leaves the image on `side`.
+fn corner(e: f64, side: Side) -> LineCue {
+    LineCue {
+        exit: Some(side),
+        ..line(e)
+    }
+}
+
+/// Follows a straight line, then a corner toward `side`, then loses the line; the tick
+/// of the first absent frame.
+fn approach_corner(s: &mut Script, side: Side) -> usize {
+    s.run(20, line(0.0));
+    s.run(10, corner(0.05, side));
+    s.next
+}
+
+#[test]
+fn a_corner_drives_on_then_pivots_toward_its_side_before_any_grace_window() {
+    for side in [Side::Left, Side::Right] {
+        let mut s = Script::load("paper");
+        let k0 = approach_corner(&mut s, side);
+        let lf = s.p().line_following.clone();
+        let advance = ticks(lf.corner_advance_s);
+        let window = ticks(lf.corner_advance_s + lf.corner_pivot_s);
+        let grace = ticks(lf.corner_advance_s + lf.corner_pivot_s + s.p().recovery.grace_s);
+        let ts = s.run(grace, lost());
+        for t in &ts {
+            assert!(!t.has(|e| matches!(e, Event::LineLost { .. })), "{t:?}");
+            let i = t.k - k0;
+            let c = t.command();
+            if i < advance {
+                // Straight on to the corner, at the corner speed.
+                assert_eq!(t.behaviour(), Behaviour::Corner, "{t:?}");
+                let v = lf.v_base * lf.corner_speed_scale;
+                assert!((c.left - v).abs() < 1e-12 && (c.right - v).abs() < 1e-12);
+            } else {
+                let want = if i < window {
+                    Behaviour::Corner
+                } else {
+                    Behaviour::Grace
+                };
+                assert_eq!(t.behaviour(), want, "{t:?}");
+                // Counter-clockwise (left) is the right wheel forward.
+                let rate = spin_rate(c);
+                let expect = match side {
+                    Side::Left => lf.corner_turn,
+                    Side::Right => -lf.corner_turn,
+                };
+                assert!((rate - expect).abs() < 1e-12, "{t:?}");
+            }
+        }
+        // Only now is the line lost, and Stage 1 spins on toward the corner's side.
+        let t = s.tick(lost());
+        assert!(t.has(|e| matches!(e, Event::LineLost { .. })));
+        assert!(t.has(|e| matches!(
+            e,
+            Event::Stage1Started { clockwise, .. } if *clockwise == (side == Side::Right)
+        )));
+    }
+}
+
+#[test]
+fn the_outgoing_segment_found_during_the_corner_pivot_is_followed_without_a_loss() {
+    let mut s = Script::load("paper");
+    let k0 = approach_corner(&mut s, Side::Left);
+    let lf = s.p().line_following.clone();
+    s.run(ticks(lf.corner_advance_s) + 3, lost());
+    let t = s.tick(line(-0.6));
+    assert_eq!(t.behaviour(), Behaviour::Follow);
+    // e < 0: the line is left, the PD turns left.
+    assert!(t.command().right > t.command().left);
+    assert_eq!(s.first(k0, |e| matches!(e, Event::LineLost { .. })), None);
+}
+
+#[test]
+fn a_line_that_ran_on_into_the_far_field_keeps_the_last_command_in_the_grace_window() {
+    // A corner seen, then the line continues (no exit): a later dropout is no corner.
+    let mut s = Script::load("paper");
+    s.run(10, corner(0.1, Side::Left));
+    let last = s.run(10, line(0.0)).last().unwrap().command();
+    let t = s.tick(lost());
+    assert_eq!(t.behaviour(), Behaviour::Grace);
+    assert_eq!(t.command(), last);
+}
+
+#[test]
+fn a_corner_ahead_slows_the_robot_by_the_corner_speed_scale() {
+    let mut p = profile("paper");
+    p.line_following.corner_speed_scale = 0.5;
+    let mut s = Script::new(p);
+    let straight = s.tick(line(0.0)).command();
+    let t = s.tick(corner(0.0, Side::Left));
+    assert!(
+        (t.command().left - 0.5 * straight.left).abs() < 1e-12,
+        "{t:?}"
+    );
+}
+
+// =====================================================================================
+// Reacquisition must face the course's direction of travel (tuned)
+// =====================================================================================
+
+/// A tuned script that follows the line heading 0 and loses it (after a corner toward
+/// `corner_side`, if any); Stage 1 running.
+fn tuned_lost(corner_side: Option<Side>) -> Script {
+    let mut s = Script::load("tuned");
+    s.run(20, line(0.0));
+    if let Some(side) = corner_side {
+        s.run(5, corner(0.0, side));
+    }
+    s.run_until(lost(), 200, |e| matches!(e, Event::LineLost { .. }));
+    s
+}
+
+/// Confirms at `heading_deg` for N_confirm frames; true if reacquired.
+fn confirms_at(s: &mut Script, heading_deg: f64) -> bool {
+    s.pose = Pose2::new(0.0, 0.0, heading_deg.to_radians());
+    let n = s.p().recovery.n_confirm as usize;
+    s.run(n, confirming())
+        .iter()
+        .any(|t| t.has(|e| matches!(e, Event::Reacquired { .. })))
+}
+
+#[test]
+fn tuned_refuses_a_confirmation_facing_away_from_the_course_direction() {
+    let limit = profile("tuned").recovery.reacquire_heading_limit_deg;
+    assert!(limit <= 60.0, "ground truth refuses more than 60 deg");
+    // Without a corner: within the limit either way, nothing beyond it.
+    for (h, ok) in [(0.0, true), (limit - 5.0, true), (-(limit - 5.0), true)] {
+        let mut s = tuned_lost(None);
+        assert_eq!(confirms_at(&mut s, h), ok, "heading {h}");
+    }
+    for h in [limit + 10.0, -(limit + 10.0), 113.0, 180.0] {
+        let mut s = tuned_lost(None);
+        assert!(!confirms_at(&mut s, h), "heading {h}");
+        // Still searching.
+        assert!(
+            matches!(s.d.phase(), Phase::Stage1 { .. }),
+            "{:?}",
+            s.d.phase()
+        );
+    }
+}
+
+#[test]
+fn after_a_corner_tuned_accepts_the_outgoing_branch_on_the_corner_side_only() {
+    let p = profile("tuned").recovery;
+    let turn = 125.0;
+    assert!(turn < p.reversal_limit_deg);
+    let mut s = tuned_lost(Some(Side::Left));
+    assert!(confirms_at(&mut s, turn));
+    let mut s = tuned_lost(Some(Side::Left));
+    assert!(!confirms_at(&mut s, -turn));
+    let mut s = tuned_lost(Some(Side::Right));
+    assert!(confirms_at(&mut s, -turn));
+    let mut s = tuned_lost(Some(Side::Right));
+    assert!(!confirms_at(&mut s, 180.0));
+}
+
+#[test]
+fn without_a_line_ever_followed_tuned_has_no_direction_to_hold_a_confirmation_to() {
+    // A start where the camera cannot see the line (just short of a sharp apex).
+    let mut s = Script::load("tuned");
+    s.run_until(lost(), 200, |e| matches!(e, Event::LineLost { .. }));
+    assert!(confirms_at(&mut s, 127.0));
+}
+
+#[test]
+fn after_a_stage2_arrival_the_crumb_heading_is_the_direction_to_face() {
+    // The line was followed heading 0; the crumb behind lies on a bend, heading 1 rad.
+    let crumb = Pose2::new(-0.3, 0.0, 1.0);
+    let limit = profile("tuned").recovery.reacquire_heading_limit_deg;
+    let at_crumb = |s: &mut Script| {
+        s.map.push(crumb);
+        s.run(20, line(0.0));
+        s.run_until(lost(), 400, |e| matches!(e, Event::Stage2Started { .. }));
+        s.pose = Pose2::new(crumb.x, crumb.y, 0.0);
+        s.run_until(lost(), 400, |e| {
+            matches!(e, Event::Stage1Started { cycle: 1, .. })
+        });
+    };
+    let h = crumb.theta.to_degrees();
+    // Within the limit of the crumb's heading (beyond it from the loss heading): taken.
+    let mut s = Script::load("tuned");
+    at_crumb(&mut s);
+    assert!(h + 0.5 * limit > limit);
+    assert!(confirms_at(&mut s, h + 0.5 * limit));
+    // The loss heading, beyond the limit from the crumb's: refused.
+    let mut s = Script::load("tuned");
+    at_crumb(&mut s);
+    assert!(h > limit);
+    assert!(!confirms_at(&mut s, 0.0));
 }

@@ -33,6 +33,24 @@ pub struct TickRecord {
     /// the episode's start pose).
     pub vo_world: Pose2,
     pub truth: GroundTruth,
+    /// What the line tracker gave the decision layer this tick.
+    #[serde(default)]
+    pub line: LineLog,
+}
+
+/// The line cue of a tick, for logs.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LineLog {
+    pub source: Option<String>,
+    pub error: Option<f64>,
+    pub near_area_px: u32,
+    pub near_top_px: Option<u32>,
+    pub corner_exit: Option<String>,
+    /// The nearest obstacle and the nearest one in the robot's path (the threat), m.
+    pub obstacle_m: Option<f64>,
+    pub threat_m: Option<f64>,
+    pub obstacle_box_px: Option<[f32; 4]>,
 }
 
 /// A controller event or a world event, in one log.
@@ -108,6 +126,16 @@ impl Episode {
             command: out.command,
             vo_world: self.vo_world(&out.diagnostics.vo_pose),
             truth: self.sim.truth().clone(),
+            line: LineLog {
+                source: out.diagnostics.line_source.map(str::to_owned),
+                error: out.diagnostics.lateral_error,
+                near_area_px: out.diagnostics.near_area_px,
+                near_top_px: out.diagnostics.near_top_px,
+                corner_exit: out.diagnostics.corner_exit.map(str::to_owned),
+                obstacle_m: out.diagnostics.obstacle_m,
+                threat_m: out.diagnostics.threat_m,
+                obstacle_box_px: out.diagnostics.obstacle_box_px,
+            },
         };
         self.last = Some(out);
         rec
