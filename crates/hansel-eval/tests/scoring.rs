@@ -112,6 +112,7 @@ impl Log {
                 t_s: self.t,
                 ..self.truth.clone()
             },
+            line: Default::default(),
         };
         self.scorer.observe(&rec, &events);
         self.t = ((self.t + 0.05) * 20.0).round() / 20.0;
