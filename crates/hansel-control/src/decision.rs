@@ -200,9 +200,12 @@ impl DecisionLayer {
         &self.p
     }
 
-    /// True while plain line following runs (breadcrumbs are dropped only then).
+    /// True while the line is followed, slowed by P1 or not, but not pivoting:
+    /// breadcrumbs are dropped only then (with the near mask active). A robot that
+    /// slowed beside an obstacle for long stretches used to drop none, and Stage 2
+    /// then had no target.
     pub fn following(&self) -> bool {
-        matches!(self.phase, Phase::Following) && self.avoid.is_none()
+        matches!(self.phase, Phase::Following) && self.avoid.is_none_or(|a| a.pivot_since.is_none())
     }
 
     /// When the current recovery began, if one is running.

@@ -812,7 +812,7 @@ fn a_threat_within_d_warn_overrides_following() {
     let c = t.command();
     assert!(((c.left + c.right) / 2.0 - lf.v_base * a.warn_speed_scale).abs() < 1e-12);
     assert!(c.right > c.left, "toward the left gap: {c:?}");
-    assert!(!s.d.following(), "no breadcrumbs while avoiding");
+    assert!(s.d.following(), "breadcrumbs go on while P1 only slows");
     s.gap = Some(Side::Right);
     let c = s.tick(line(0.0)).command();
     assert!(c.left > c.right, "toward the right gap: {c:?}");
@@ -886,6 +886,7 @@ fn a_near_threat_pivots_for_at_most_pivot_max() {
     let t = s.tick(line(0.0));
     assert_eq!(t.behaviour(), Behaviour::AvoidPivot);
     assert!(t.has(|e| matches!(e, Event::AvoidStarted { pivot: true, .. })));
+    assert!(!s.d.following(), "no breadcrumbs while pivoting");
     // Pivot in place toward the right gap.
     assert!((spin_rate(t.command()) + a.pivot_turn).abs() < 1e-12);
     // The obstacle stays: the pivot is cut at the hard timeout.

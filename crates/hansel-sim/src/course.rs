@@ -302,6 +302,25 @@ impl Course {
         Ok(course)
     }
 
+    /// Arc lengths of the sharp corners (a turn of more than 30 deg at a vertex); none
+    /// on a smooth course.
+    pub fn sharp_corner_arcs(&self) -> Vec<f64> {
+        let pts = &self.line.points;
+        let n = pts.len();
+        if self.smooth || n < 3 {
+            return Vec::new();
+        }
+        (0..n)
+            .filter(|&i| {
+                let (a, b, c) = (pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]);
+                let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+                let turn = (u[0] * v[1] - u[1] * v[0]).atan2(u[0] * v[0] + u[1] * v[1]);
+                turn.abs() > 30f64.to_radians()
+            })
+            .map(|i| self.line.cum[i])
+            .collect()
+    }
+
     pub fn perimeter_m(&self) -> f64 {
         self.line.perimeter()
     }

@@ -6,7 +6,11 @@
 //! at, and the fault fires when the robot has both driven that far along the line and
 //! followed it for at least `MIN_LEAD_S` (PROTOCOL.md: at least 3 s, so that the floor
 //! model has warmed up). The drawn place is uniform along the course, so the start is
-//! too.
+//! too, with one exception: a start within `CLEAR_AHEAD_M` before a sharp corner's apex
+//! moves to just past the apex (the lead shrinks to at least 0.48 m). Started there,
+//! aligned with the incoming segment, the camera's near field (0.2 to 0.45 m ahead)
+//! sees no line at all, the hue model never seeds, and the episode measures a start
+//! that no operator would choose rather than the fault.
 
 use hansel_core::rng::Rng;
 use hansel_core::Pose2;
@@ -16,6 +20,8 @@ use crate::course::Course;
 
 /// Arc length from the start to the fault's place, metres.
 pub const LEAD_M: f64 = 1.0;
+/// Line ahead of the start that must hold no sharp corner, metres.
+pub const CLEAR_AHEAD_M: f64 = 0.5;
 /// Least time of line following before the fault, seconds.
 pub const MIN_LEAD_S: f64 = 3.0;
 
@@ -144,9 +150,26 @@ impl FaultPlan {
         }
     }
 
-    /// Where the episode starts: on the line, aligned with it, `LEAD_M` before the fault.
+    /// Arc length from the start to the fault's place: `LEAD_M`, or less when that
+    /// start would sit within `CLEAR_AHEAD_M` before a sharp corner (see the module
+    /// note).
+    pub fn lead_m(&self, course: &Course) -> f64 {
+        let per = course.perimeter_m();
+        let s0 = self.place_arc_m(course) - LEAD_M;
+        let mut lead = LEAD_M;
+        for c in course.sharp_corner_arcs() {
+            let d = (c - s0).rem_euclid(per);
+            if d > 0.0 && d <= CLEAR_AHEAD_M {
+                lead = lead.min(LEAD_M - d - 0.02);
+            }
+        }
+        lead
+    }
+
+    /// Where the episode starts: on the line, aligned with it, [`FaultPlan::lead_m`]
+    /// before the fault.
     pub fn start_pose(&self, course: &Course) -> Pose2 {
-        course.pose_at_arc(self.place_arc_m(course) - LEAD_M)
+        course.pose_at_arc(self.place_arc_m(course) - self.lead_m(course))
     }
 
     /// The worn stretch of a `gap` fault, as an arc interval.

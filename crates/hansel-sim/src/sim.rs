@@ -10,7 +10,7 @@ use hansel_core::rng::Rng;
 use hansel_core::{CameraMount, Pose2, Pose3, RgbdFrame, Stamp, WheelCommand};
 use serde::{Deserialize, Serialize};
 
-use crate::fault::{FaultKind, FaultPlan, LEAD_M, MIN_LEAD_S};
+use crate::fault::{FaultKind, FaultPlan, MIN_LEAD_S};
 use crate::render::{Renderer, SensorModel, View};
 use crate::robot::{JetBotParams, Robot};
 use crate::scene::{Material, Origin, Prim, Scene};
@@ -201,14 +201,15 @@ impl Simulation {
     }
 
     fn update_fault(&mut self, t_s: f64, events: &mut Vec<WorldEvent>) {
-        let due = self.truth.progress_m >= LEAD_M && t_s >= MIN_LEAD_S;
+        let lead = self.plan.lead_m(&self.scene.course);
+        let due = self.truth.progress_m >= lead && t_s >= MIN_LEAD_S;
         match (&self.plan, self.onset) {
             (FaultPlan::None, _) => {}
             (FaultPlan::Gap { .. }, None) => {
                 // The fault "begins" when the optical axis's floor point reaches the stretch.
                 let m = &self.cfg.mount;
                 let reach = m.forward_m + m.height_m / m.pitch_down_deg.to_radians().tan();
-                if self.truth.progress_m + reach >= LEAD_M && t_s >= MIN_LEAD_S {
+                if self.truth.progress_m + reach >= lead && t_s >= MIN_LEAD_S {
                     self.onset = Some(self.time);
                     events.push(WorldEvent::FaultOnset { t_s });
                 }

@@ -262,3 +262,34 @@ fn a_written_sequence_reads_back_identically() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn no_episode_starts_just_before_a_sharp_corner() {
+    use hansel_core::rng::Rng;
+    use hansel_sim::fault::{FaultPlan, CLEAR_AHEAD_M, LEAD_M};
+    for name in ["arrows", "triangle", "oval"] {
+        let course = hansel_sim::builtin::course(name).unwrap();
+        let corners = course.sharp_corner_arcs();
+        assert_eq!(corners.is_empty(), name == "oval", "{name}: {corners:?}");
+        let per = course.perimeter_m();
+        let mut rng = Rng::new(5);
+        let mut moved = 0;
+        for _ in 0..2000 {
+            let plan = FaultPlan::draw(hansel_sim::FaultKind::Paper, &course, &mut rng);
+            let lead = plan.lead_m(&course);
+            assert!((0.48..=LEAD_M).contains(&lead), "{name}: lead {lead}");
+            moved += (lead < LEAD_M) as usize;
+            let s0 = plan.place_arc_m(&course) - lead;
+            for &c in &corners {
+                let d = (c - s0).rem_euclid(per);
+                assert!(d == 0.0 || d > CLEAR_AHEAD_M, "{name}: corner {d} m ahead");
+            }
+        }
+        // About CLEAR_AHEAD_M x corners / perimeter of the starts move.
+        let expect = 2000.0 * CLEAR_AHEAD_M * corners.len() as f64 / per;
+        assert!(
+            (moved as f64 - expect).abs() < 0.25 * expect + 1.0,
+            "{name}: {moved} vs {expect}"
+        );
+    }
+}
