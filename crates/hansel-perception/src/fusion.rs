@@ -15,9 +15,12 @@ use crate::error::Result;
 use crate::obstacles::{Obstacle, ObstacleDetector, ObstacleReport, ObstacleSource};
 use crate::row_stats::median_bits;
 
-/// Detections further than this from the frame's stamp are not fused (one 20 Hz tick
-/// plus margin; not in the paper).
-pub const SEMANTIC_MAX_AGE_S: f64 = 0.1;
+/// Detections further than this from the frame's stamp are not fused (not in the
+/// paper). The same as the default of the detector channel (hansel-detect's
+/// `DEFAULT_MAX_AGE_S`, six 50 ms ticks): a detector runs off the tick, so its boxes
+/// are always some ticks old (0.1 s here dropped every result of a detector slower
+/// than two ticks, that is, every YOLOv8n on this CPU).
+pub const SEMANTIC_MAX_AGE_S: f64 = 0.3;
 
 impl ObstacleDetector {
     /// Adds the semantic obstacles of `detections` to `report` (unranked).
