@@ -83,9 +83,9 @@ pub(crate) fn check_file(path: &Path) -> Result<()> {
                 Err(std::io::Error::other("not a file"))
             }
         })
-        .map_err(|source| DetectError::ModelFile {
+        .map_err(|err| DetectError::ModelFile {
             path: path.to_owned(),
-            source,
+            err,
         })
 }
 

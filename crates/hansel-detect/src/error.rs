@@ -5,11 +5,8 @@ use std::path::PathBuf;
 /// Everything that can go wrong loading a model, running it or feeding it a frame.
 #[derive(Debug, thiserror::Error)]
 pub enum DetectError {
-    #[error("model file {path}: {source}")]
-    ModelFile {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error("model file {path}: {err}")]
+    ModelFile { path: PathBuf, err: std::io::Error },
     /// The backend could not parse, type or optimise the model.
     #[error("model {path}: {msg}")]
     Model { path: PathBuf, msg: String },
