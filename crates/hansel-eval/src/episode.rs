@@ -97,7 +97,19 @@ impl Episode {
 
     /// One tick: render, decide, step. Events of both sides go to `events`.
     pub fn tick(&mut self, events: &mut Vec<LoggedEvent>) -> TickRecord {
+        self.tick_with(events, |_, _| {})
+    }
+
+    /// [`Episode::tick`], calling `before` on the rendered frame before the controller
+    /// ticks on it (where a semantic channel offers the frame and hands its latest
+    /// detections to `Controller::set_detections`).
+    pub fn tick_with(
+        &mut self,
+        events: &mut Vec<LoggedEvent>,
+        before: impl FnOnce(&RgbdFrame, &mut Controller),
+    ) -> TickRecord {
         self.sim.render(&mut self.frame);
+        before(&self.frame, &mut self.controller);
         let out = self.controller.tick(&self.frame);
         events.extend(out.events.iter().cloned().map(LoggedEvent::Controller));
         let world = self.sim.step(out.command);

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod detect_cmd;
 mod plot;
 mod run_cmd;
 mod sim_cmd;
@@ -49,7 +50,12 @@ enum Cmd {
         frames: bool,
         #[arg(long)]
         out: PathBuf,
+        #[command(flatten)]
+        detector: detect_cmd::RunDetectorArgs,
     },
+    /// YOLOv8 ONNX detector on PNG images: one JSON object a line per image (path,
+    /// width, height, boxes), and with --draw the images with their boxes.
+    Detect(detect_cmd::DetectArgs),
     /// Visual odometry on image pairs.
     #[command(subcommand)]
     Vo(VoCmd),
@@ -151,6 +157,7 @@ fn main() -> Result<()> {
             seconds,
             frames,
             out,
+            detector,
         } => run_cmd::run(run_cmd::RunArgs {
             course: &course,
             world: &world,
@@ -160,7 +167,9 @@ fn main() -> Result<()> {
             seconds,
             frames,
             out: &out,
+            detector: detector.build()?,
         }),
+        Cmd::Detect(a) => detect_cmd::detect(&a),
         Cmd::Params { profile } => run_cmd::params(&profile),
         Cmd::Vo(VoCmd::TwoView {
             a,

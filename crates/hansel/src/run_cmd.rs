@@ -22,6 +22,8 @@ pub struct RunArgs<'a> {
     pub seconds: f64,
     pub frames: bool,
     pub out: &'a Path,
+    /// The semantic channel (`--detector`), if any.
+    pub detector: Option<crate::detect_cmd::RunDetector>,
 }
 
 fn pose3(p: &Pose2) -> Pose3 {
@@ -32,7 +34,7 @@ fn pose3(p: &Pose2) -> Pose3 {
     )
 }
 
-pub fn run(a: RunArgs) -> Result<()> {
+pub fn run(mut a: RunArgs) -> Result<()> {
     if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
         bail!("--seconds {}: must be in (0, 3600]", a.seconds);
     }
@@ -72,7 +74,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     let (mut recoveries, mut collisions) = (0u32, 0u32);
     for _ in 0..steps {
         events.clear();
-        let rec = ep.tick(&mut events);
+        let rec = match &mut a.detector {
+            Some(d) => ep.tick_with(&mut events, |f, c| d.before_tick(f, c)),
+            None => ep.tick(&mut events),
+        };
         writeln!(truth_log, "{}", serde_json::to_string(&rec)?)?;
         for e in &events {
             writeln!(events_log, "{}", serde_json::to_string(e)?)?;
@@ -147,6 +152,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             "tracking_error_m": {"mean": err_sum / n.max(1) as f64, "max": err_max},
             "line_lost_events": recoveries, "collisions": collisions,
             "crumbs": ep.controller.line_map().len(),
+            "detector": a.detector.as_ref().map(|d| d.stats()),
         })
     );
     Ok(())
