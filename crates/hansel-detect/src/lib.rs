@@ -12,7 +12,7 @@
 //!
 //! Why a crate of its own rather than a module of hansel-perception (where the
 //! design first put it): the controller depends on hansel-perception, and tract-onnx
-//! is by far the heaviest dependency of the workspace (about 60 % of a clean build).
+//! is the heaviest dependency of the workspace (12 CPU-minutes of build here).
 //! Cargo unifies features across a workspace build, so a default-on feature inside
 //! hansel-perception would compile tract into every `cargo build` of the controller
 //! unless each dependent turned it off. As a separate crate, depending only on
