@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod bench_cmd;
 mod campaign_cmd;
+mod detect_cmd;
 mod plot;
 mod run_cmd;
 mod sim_cmd;
@@ -51,7 +52,12 @@ enum Cmd {
         frames: bool,
         #[arg(long)]
         out: PathBuf,
+        #[command(flatten)]
+        detector: detect_cmd::RunDetectorArgs,
     },
+    /// YOLOv8 ONNX detector on PNG images: one JSON object a line per image (path,
+    /// width, height, boxes), and with --draw the images with their boxes.
+    Detect(detect_cmd::DetectArgs),
     /// Visual odometry on image pairs.
     #[command(subcommand)]
     Vo(VoCmd),
@@ -198,6 +204,7 @@ fn main() -> Result<()> {
             seconds,
             frames,
             out,
+            detector,
         } => run_cmd::run(run_cmd::RunArgs {
             course: &course,
             world: &world,
@@ -207,7 +214,9 @@ fn main() -> Result<()> {
             seconds,
             frames,
             out: &out,
+            detector: detector.build()?,
         }),
+        Cmd::Detect(a) => detect_cmd::detect(&a),
         Cmd::Params { profile } => run_cmd::params(&profile),
         Cmd::Campaign {
             protocol,
