@@ -39,7 +39,7 @@ out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 
 (cd "$here" && cargo build --release -q -p hansel)
-"$here/target/release/hansel" bench tick --tum "$frames" --passes "$passes" \
+"${CARGO_TARGET_DIR:-$here/target}/release/hansel" bench tick --tum "$frames" --passes "$passes" \
   --profile "$profile" --clock "$clock" --json > "$out/hansel.json"
 
 OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 \

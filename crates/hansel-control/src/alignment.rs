@@ -13,6 +13,13 @@
 //! so a = acos(w / cut). A line along the heading cuts about w; a crossing line, a box
 //! face or a cone cut far more. (Anti-aliased edges and the median blur widen the
 //! cut a little, which reads as a few degrees.)
+//!
+//! The line's distance from the robot: the centre of the blob's pixels on every few
+//! rows is back-projected onto the floor, a straight line is fitted through those
+//! points by least squares (lateral offset as a function of forward distance), and its
+//! distance from the axle midpoint is read off. Ground truth also refuses a
+//! confirmation with the robot more than 0.25 m from the line, and a spin that stops
+//! 0.3 m beside the line sees it well.
 
 use hansel_core::Intrinsics;
 use hansel_odometry::CameraMount;
@@ -57,6 +64,67 @@ pub fn line_angle_deg(
     let b = floor_point(k, mount, k.cx + 0.5, v)?;
     let cut = n as f64 * (a[1] - b[1]).abs();
     Some((line_width_m / cut).min(1.0).acos().to_degrees())
+}
+
+/// The distance in metres from the robot (axle midpoint) to the straight floor line
+/// through the centres of the mask's set pixels on every `step`-th row of `rows`
+/// (image rows; `mask` holds `width`-pixel rows starting at image row `row_offset`),
+/// counting only columns `cols`, and leaving out rows where the line runs into the
+/// image's side. `None` with fewer than 3 such rows, or for a fit that runs across the
+/// heading (no forward extent).
+#[allow(clippy::too_many_arguments)]
+pub fn line_offset_m(
+    mask: &[u8],
+    width: usize,
+    row_offset: usize,
+    rows: std::ops::Range<usize>,
+    cols: std::ops::Range<usize>,
+    step: usize,
+    k: &Intrinsics,
+    mount: &CameraMount,
+) -> Option<f64> {
+    // Sums for the fit lateral = a + b forward.
+    let (mut n, mut sf, mut sl, mut sff, mut sfl) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for v in rows.step_by(step.max(1)) {
+        let Some(r) = v.checked_sub(row_offset) else {
+            continue;
+        };
+        let Some(row) = mask.get(r * width..(r + 1) * width) else {
+            break;
+        };
+        let Some(row) = row.get(cols.clone()) else {
+            continue;
+        };
+        let (mut count, mut sum) = (0usize, 0usize);
+        for (i, &m) in row.iter().enumerate() {
+            if m != 0 {
+                count += 1;
+                sum += i;
+            }
+        }
+        // A row the image's side cuts holds only part of the line: its centre is off.
+        let cut_by_side = (row.first() != Some(&0) && cols.start == 0)
+            || (row.last() != Some(&0) && cols.end >= width);
+        if count == 0 || cut_by_side {
+            continue;
+        }
+        let u = cols.start as f64 + sum as f64 / count as f64 + 0.5;
+        let Some([f, l]) = floor_point(k, mount, u, v as f64 + 0.5) else {
+            continue;
+        };
+        n += 1.0;
+        sf += f;
+        sl += l;
+        sff += f * f;
+        sfl += f * l;
+    }
+    let det = n * sff - sf * sf;
+    if n < 3.0 || det <= 1e-9 * n * n {
+        return None;
+    }
+    let b = (n * sfl - sf * sl) / det;
+    let a = (sl - b * sf) / n;
+    Some(a.abs() / b.hypot(1.0))
 }
 
 #[cfg(test)]
@@ -139,5 +207,58 @@ mod tests {
         // A full-width blob (a box face) reads as a steep crossing; an empty row as none.
         assert!(line_angle_deg(&[1u8; 640], 360.0, &k, &m, 0.05).unwrap() > 75.0);
         assert!(line_angle_deg(&[0u8; 640], 360.0, &k, &m, 0.05).is_none());
+    }
+
+    /// The near half (rows 240..480) of a straight floor line of 5 cm at `offset_m` to
+    /// the left of the robot, at `angle_deg` to the heading, crossing the lateral axis
+    /// there.
+    fn half_of_line(offset_m: f64, angle_deg: f64) -> Vec<u8> {
+        let k = Intrinsics::paper();
+        let m = mount();
+        let (s, c) = angle_deg.to_radians().sin_cos();
+        let mut mask = vec![0u8; 640 * 240];
+        for v in 240..480 {
+            for u in 0..640 {
+                let p = floor_point(&k, &m, u as f64 + 0.5, v as f64 + 0.5).unwrap();
+                let d = (p[0] * s - (p[1] - offset_m) * c).abs();
+                mask[(v - 240) * 640 + u] = (d <= 0.025) as u8;
+            }
+        }
+        mask
+    }
+
+    #[test]
+    fn the_floor_fit_gives_the_lines_distance_from_the_robot() {
+        let k = Intrinsics::paper();
+        let m = mount();
+        for (offset, angle) in [
+            (0.0, 0.0),
+            (0.1, 10.0),
+            (0.15, -20.0),
+            (-0.2, 15.0),
+            (0.3, -25.0),
+        ] {
+            let mask = half_of_line(offset, angle);
+            let d = line_offset_m(&mask, 640, 240, 240..480, 0..640, 4, &k, &m)
+                .unwrap_or_else(|| panic!("{offset} {angle}: no fit"));
+            let want = offset * angle.to_radians().cos();
+            assert!(
+                (d - want.abs()).abs() < 0.01,
+                "{offset} {angle}: {d} vs {want}"
+            );
+        }
+        // Only the columns given count: a second line beside the first is left out.
+        let mut mask = half_of_line(0.0, 0.0);
+        let other = half_of_line(0.4, 0.0);
+        let u_mid = 320;
+        for (i, (a, b)) in mask.iter_mut().zip(&other).enumerate() {
+            if i % 640 < u_mid - 150 {
+                *a |= b;
+            }
+        }
+        let d = line_offset_m(&mask, 640, 240, 240..480, 250..400, 4, &k, &m).unwrap();
+        assert!(d < 0.01, "{d}");
+        // Too few rows: none.
+        assert!(line_offset_m(&[0u8; 640 * 240], 640, 240, 240..480, 0..640, 4, &k, &m).is_none());
     }
 }

@@ -28,6 +28,8 @@ const MIN_FORWARD: f64 = 0.05;
 const OBSTACLE_DEPTH_TOL_M: f32 = 0.35;
 /// The JetBot's wheel separation, metres (PROTOCOL.md), for the path's curvature.
 const WHEEL_SEPARATION_M: f64 = 0.12;
+/// Rows of the near blob between the points of the floor line fit (`alignment.rs`).
+const LINE_FIT_ROW_STEP: usize = 4;
 
 /// The stages of a tick, for callers that time them (`hansel bench tick`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -142,33 +144,49 @@ impl Controller {
         })
     }
 
-    /// The confirmation's alignment condition (`confirm_max_line_angle_deg`): the near
-    /// mask's row through the blob's centroid cuts a line that runs along the heading.
+    /// The confirmation's alignment conditions (`alignment.rs`): the near mask's row
+    /// through the blob's centroid cuts a line that runs along the heading
+    /// (`confirm_max_line_angle_deg`), and the blob's line on the floor passes near
+    /// the robot (`confirm_max_line_offset_m`).
     fn along_heading(&self, near: Option<&hansel_perception::BlobStats>) -> bool {
-        let limit = self.params.recovery.confirm_max_line_angle_deg;
-        if limit >= 90.0 {
+        let r = &self.params.recovery;
+        let (max_angle, max_offset) = (r.confirm_max_line_angle_deg, r.confirm_max_line_offset_m);
+        if max_angle >= 90.0 && max_offset >= 10.0 {
             return true;
         }
         let Some(b) = near else {
             return false;
         };
         let t = &self.perception.tracker;
-        let w = self.k.width as usize;
+        let (mask, w, offset) = (t.near_mask(), self.k.width as usize, t.near_row_offset());
         let v = b.centroid_px[1].round() as usize;
-        let Some(r) = v.checked_sub(t.near_row_offset()) else {
-            return false;
-        };
-        let Some(row) = t.near_mask().get(r * w..(r + 1) * w) else {
-            return false;
-        };
-        crate::alignment::line_angle_deg(
-            row,
-            v as f64,
-            &self.k,
-            &self.mount,
-            crate::alignment::PAINT_WIDTH_M,
-        )
-        .is_some_and(|a| a <= limit)
+        let angle_ok = max_angle >= 90.0
+            || v.checked_sub(offset)
+                .and_then(|r| mask.get(r * w..(r + 1) * w))
+                .and_then(|row| {
+                    crate::alignment::line_angle_deg(
+                        row,
+                        v as f64,
+                        &self.k,
+                        &self.mount,
+                        crate::alignment::PAINT_WIDTH_M,
+                    )
+                })
+                .is_some_and(|a| a <= max_angle);
+        let (top, left) = (b.bbox.y as usize, b.bbox.x as usize);
+        let offset_ok = max_offset >= 10.0
+            || crate::alignment::line_offset_m(
+                mask,
+                w,
+                offset,
+                top..top + b.bbox.height as usize,
+                left..left + b.bbox.width as usize,
+                LINE_FIT_ROW_STEP,
+                &self.k,
+                &self.mount,
+            )
+            .is_some_and(|d| d <= max_offset);
+        angle_ok && offset_ok
     }
 
     pub fn params(&self) -> &ControlParams {

@@ -229,6 +229,11 @@ pub struct RecoveryParams {
     /// of the heading on the floor (`alignment.rs`): ground truth calls a confirmation
     /// across the line (more than 60 deg) false. 90 = off, the paper's test.
     pub confirm_max_line_angle_deg: f64,
+    /// ... and that line, fitted on the floor through the blob's rows, must pass within
+    /// this distance of the robot (`alignment.rs`): ground truth calls a confirmation
+    /// more than 0.25 m from the line false, and a spin 0.3 m beside the line sees it
+    /// well. 10 m = off, the paper's test.
+    pub confirm_max_line_offset_m: f64,
     /// With `reject_reversed`: without a corner seen before the loss, a confirmation
     /// must face within this of the heading the line was last followed at (after a
     /// Stage 2 arrival, of the crumb's heading). Ground truth calls a reacquisition
@@ -266,6 +271,7 @@ impl Default for RecoveryParams {
             reject_reversed: false,
             reversal_limit_deg: 150.0,
             confirm_max_line_angle_deg: 90.0,
+            confirm_max_line_offset_m: 10.0,
             reacquire_heading_limit_deg: 150.0,
         }
     }
@@ -462,6 +468,12 @@ impl ControlParams {
         check("recovery.kp_d", r.kp_d, 0.0, 10.0)?;
         check("recovery.nav_turn_max", r.nav_turn_max, 0.0, 1.0)?;
         check("recovery.nav_speed_max", r.nav_speed_max, 0.0, 1.0)?;
+        check(
+            "recovery.confirm_max_line_offset_m",
+            r.confirm_max_line_offset_m,
+            0.01,
+            10.0,
+        )?;
         check("recovery.nav_align_deg", r.nav_align_deg, 0.0, 180.0)?;
         check("recovery.arrive_m", r.arrive_m, 0.001, 1.0)?;
         check(

@@ -332,9 +332,9 @@ pub fn write_report(
     let _ = writeln!(md, "\n## Failures, absorbed faults and re-entries\n");
     let _ = writeln!(
         md,
-        "| | failures by cause | absorbed | clean-line losses before the fault | re-entries (episodes) | collisions after success | reversed confirmations | TTR from declaration, median (s) | VO error at confirmation, median (m) |\n|---|---|---|---|---|---|---|---|---|"
+        "| | failures by cause | absorbed | clean-line losses before the fault | re-entries (episodes) | collisions after success | reversed confirmations | corner confirmations | TTR from declaration, median (s) | VO error at confirmation, median (m) |\n|---|---|---|---|---|---|---|---|---|---|"
     );
-    let _ = write!(html, "<h2>Failures, absorbed faults and re-entries</h2><table><tr><th></th><th>failures by cause</th><th>absorbed</th><th>clean-line losses before the fault</th><th>re-entries (episodes)</th><th>collisions after success</th><th>reversed confirmations</th><th>TTR from declaration, median (s)</th><th>VO error at confirmation, median (m)</th></tr>");
+    let _ = write!(html, "<h2>Failures, absorbed faults and re-entries</h2><table><tr><th></th><th>failures by cause</th><th>absorbed</th><th>clean-line losses before the fault</th><th>re-entries (episodes)</th><th>collisions after success</th><th>reversed confirmations</th><th>corner confirmations</th><th>TTR from declaration, median (s)</th><th>VO error at confirmation, median (m)</th></tr>");
     let groups: Vec<(String, &Summary)> = results
         .courses
         .iter()
@@ -356,6 +356,7 @@ pub fn write_report(
             format!("{} ({})", s.reentries, s.episodes_with_reentry),
             s.followup_collisions.to_string(),
             s.reversed_confirmations.to_string(),
+            s.view_only_confirmations.to_string(),
             f2(s.ttr_declared_s.median),
             f2(s.vo_error_at_confirmation_m.median),
         ];

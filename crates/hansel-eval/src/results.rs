@@ -49,6 +49,11 @@ pub struct Summary {
     pub pre_fault_losses: usize,
     /// True confirmations made facing against the course's direction.
     pub reversed_confirmations: usize,
+    /// True confirmations whose heading agreed only with the line's direction where the
+    /// camera looks: a sharp corner's outgoing segment (see
+    /// `GroundTruth::agrees_with_reacquisition`).
+    #[serde(default)]
+    pub view_only_confirmations: usize,
     /// Odometry error at true confirmations, metres.
     pub vo_error_at_confirmation_m: TimeStats,
 }
@@ -83,6 +88,8 @@ impl Summary {
                     s.followup_collisions += sc.followup_collisions as usize;
                     let reversed = sc.confirmation.as_ref().is_some_and(|c| c.reversed);
                     s.reversed_confirmations += reversed as usize;
+                    let by_view = sc.confirmation.as_ref().is_some_and(|c| c.by_view_only);
+                    s.view_only_confirmations += by_view as usize;
                 }
                 Outcome::Failure => {
                     s.episodes += 1;

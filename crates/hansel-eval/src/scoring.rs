@@ -134,6 +134,10 @@ pub struct ConfirmationTruth {
     pub axis_error_deg: f64,
     /// The robot faced against the course's direction of travel.
     pub reversed: bool,
+    /// The heading agreed only with the line's direction where the camera looks (a
+    /// sharp corner's outgoing segment), not at the robot's nearest point.
+    #[serde(default)]
+    pub by_view_only: bool,
     /// Distance between the controller's odometry pose and the true pose, metres.
     pub vo_error_m: f64,
     pub agrees: bool,
@@ -411,6 +415,7 @@ fn confirmation(truth: &GroundTruth, vo_world: &Pose2, agrees: bool) -> Confirma
         axis_point_to_line_m: truth.axis_point_to_line_m,
         axis_error_deg: truth.axis_error_rad().to_degrees(),
         reversed: truth.reversed(),
+        by_view_only: truth.agrees_by_view_only(),
         vo_error_m: (vo_world.x - truth.robot.x).hypot(vo_world.y - truth.robot.y),
         agrees,
     }

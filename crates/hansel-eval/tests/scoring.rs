@@ -70,6 +70,7 @@ fn on_line() -> GroundTruth {
         robot_to_line_m: 0.02,
         axis_point_to_line_m: 0.05,
         heading_error_rad: 0.1,
+        view_heading_error_rad: 0.1,
         ..GroundTruth::default()
     }
 }
@@ -80,6 +81,7 @@ fn across_line() -> GroundTruth {
         robot_to_line_m: 0.03,
         axis_point_to_line_m: 0.4,
         heading_error_rad: 80f64.to_radians(),
+        view_heading_error_rad: 80f64.to_radians(),
         ..GroundTruth::default()
     }
 }
