@@ -113,6 +113,10 @@ pub struct Controller {
     near_continued: bool,
     /// The command of the previous tick (the predicted path's curvature).
     last_command: WheelCommand,
+    /// The wheels' lagged state, for dead reckoning.
+    wheels: crate::dead_reckoning::WheelOdometry,
+    /// The VO's robot pose at the previous tick.
+    vo_prev: Option<Pose2>,
     /// The side the corner ahead leaves the image on, while the near blob ends in the
     /// near field.
     corner_exit: Option<Side>,
@@ -136,6 +140,8 @@ impl Controller {
             detections: None,
             pose: Pose2::IDENTITY,
             last_command: WheelCommand::STOP,
+            wheels: Default::default(),
+            vo_prev: None,
             k,
             mount,
             params,
@@ -227,6 +233,7 @@ impl Controller {
         };
         // ---- Monitor
         let mut stop_this_tick = false;
+        let interval_s = self.last_stamp.map_or(0.0, |p| now.secs_since(p));
         if let Err(e) = frame.validate_for(&self.k) {
             return self.safe_stop(now, format!("{e}"), events, diag);
         }
@@ -268,12 +275,29 @@ impl Controller {
         }
         let threat = self.threat(frame);
         probe.stage_done(TickStage::Obstacles);
-        match self.vo.step(frame) {
+        // The wheels drove the last command over the interval (dead_reckoning.rs).
+        let wheels = self.wheels.advance(&self.last_command, interval_s);
+        let dr = &self.params.dead_reckoning;
+        let vo_motion = match self.vo.step(frame) {
             Ok(step) => {
-                self.pose = step.robot;
                 diag.vo_updated = matches!(step.outcome, StepOutcome::Updated(_));
+                let motion = self.vo_prev.map(|p| p.inverse().compose(&step.robot));
+                self.vo_prev = Some(step.robot);
+                if !dr.enabled {
+                    // The paper's pose: the VO's alone.
+                    self.pose = step.robot;
+                }
+                motion.filter(|_| diag.vo_updated)
             }
-            Err(_) => diag.vo_updated = false,
+            Err(_) => {
+                diag.vo_updated = false;
+                None
+            }
+        };
+        if dr.enabled {
+            self.pose = self
+                .pose
+                .compose(&crate::dead_reckoning::fuse(vo_motion, wheels, dr));
         }
         if self.decision.following() {
             self.line_map

@@ -12,6 +12,7 @@
 
 pub mod alignment;
 pub mod controller;
+pub mod dead_reckoning;
 pub mod decision;
 pub mod error;
 pub mod events;

@@ -325,6 +325,7 @@ pub struct ControlParams {
     pub safety: SafetyParams,
     pub perception: PerceptionParams,
     pub odometry: VoParams,
+    pub dead_reckoning: crate::dead_reckoning::DeadReckoningParams,
 }
 
 impl Default for ControlParams {
@@ -338,6 +339,7 @@ impl Default for ControlParams {
             safety: SafetyParams::default(),
             perception: PerceptionParams::default(),
             odometry: VoParams::default(),
+            dead_reckoning: Default::default(),
         }
     }
 }
@@ -393,6 +395,12 @@ impl ControlParams {
     }
 
     pub fn validate(&self) -> Result<(), ControlError> {
+        check(
+            "dead_reckoning.max_disagreement_deg",
+            self.dead_reckoning.max_disagreement_deg,
+            0.0,
+            180.0,
+        )?;
         let l = &self.line_following;
         check("line_following.kp", l.kp, 0.0, 10.0)?;
         check("line_following.kd", l.kd, 0.0, 10.0)?;

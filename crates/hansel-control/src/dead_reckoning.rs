@@ -1,0 +1,153 @@
+//! Wheel dead reckoning beside the visual odometry (hansel's addition, not the paper's).
+//!
+//! On the factory hall's glossy, featureless floor the VO gives no update for most of a
+//! Stage 1 spin (too few corners, or the moving highlight's false matches rejected), so
+//! its pose stands still while the robot turns: the heading checks of the recovery
+//! then refuse the true line and Stage 2 drives to a breadcrumb from a wrong pose. The
+//! controller knows the wheel commands it sent. PROTOCOL.md section 1 gives their
+//! meaning: a command is a fraction of 0.5 m/s wheel surface speed, through a
+//! first-order motor lag of 0.08 s, on a 0.12 m wheel separation. Integrated over the
+//! frame interval, that is the robot's motion up to the wheels' gain error (3 %) and
+//! slip.
+//!
+//! The controller's pose is then its own: each tick adds the VO's motion when the VO
+//! updated and agrees with the wheels on the turn (within `max_disagreement_deg` per
+//! step), and the wheels' motion otherwise.
+
+use hansel_core::pose::wrap_angle;
+use hansel_core::{Pose2, WheelCommand};
+use serde::{Deserialize, Serialize};
+
+/// Wheel surface speed at command 1, m/s (PROTOCOL.md section 1).
+pub const WHEEL_SPEED_MPS: f64 = 0.5;
+/// Motor time constant, s (PROTOCOL.md section 1).
+pub const MOTOR_TAU_S: f64 = 0.08;
+/// Wheel separation, m (PROTOCOL.md section 1).
+pub const WHEEL_SEPARATION_M: f64 = 0.12;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeadReckoningParams {
+    /// Use the wheels where the VO gives no update or disagrees (false: the paper's
+    /// pose is the VO's alone).
+    pub enabled: bool,
+    /// The largest difference between the VO's and the wheels' turn in one step that
+    /// still takes the VO's motion, degrees.
+    pub max_disagreement_deg: f64,
+}
+
+impl Default for DeadReckoningParams {
+    fn default() -> Self {
+        DeadReckoningParams {
+            enabled: false,
+            max_disagreement_deg: 8.0,
+        }
+    }
+}
+
+/// The wheels' state and the motion they imply.
+#[derive(Clone, Debug, Default)]
+pub struct WheelOdometry {
+    /// The lagged wheel speeds now, command units (left, right).
+    speed: [f64; 2],
+}
+
+impl WheelOdometry {
+    /// The robot's motion over `dt_s` in its own frame at the start (x forward, y left)
+    /// while `command` drives the lagged wheels; advances the wheels' state. The lag
+    /// is integrated exactly; the arc is taken at the interval's mean speeds.
+    pub fn advance(&mut self, command: &WheelCommand, dt_s: f64) -> Pose2 {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Pose2::IDENTITY;
+        }
+        let decay = (-dt_s / MOTOR_TAU_S).exp();
+        let mean = |w0: f64, c: f64| c + (w0 - c) * MOTOR_TAU_S / dt_s * (1.0 - decay);
+        let (l, r) = (
+            mean(self.speed[0], command.left),
+            mean(self.speed[1], command.right),
+        );
+        self.speed = [
+            command.left + (self.speed[0] - command.left) * decay,
+            command.right + (self.speed[1] - command.right) * decay,
+        ];
+        let v = WHEEL_SPEED_MPS * 0.5 * (l + r);
+        let w = WHEEL_SPEED_MPS * (r - l) / WHEEL_SEPARATION_M;
+        let dth = w * dt_s;
+        // The chord of the arc: heading at the interval's middle.
+        let d = v * dt_s;
+        Pose2::new(
+            d * (0.5 * dth).cos(),
+            d * (0.5 * dth).sin(),
+            wrap_angle(dth),
+        )
+    }
+
+    pub fn reset(&mut self) {
+        self.speed = [0.0; 2];
+    }
+}
+
+/// The motion to add this tick: the VO's (`vo`, `None` without an update) when it
+/// agrees with the wheels' turn, else the wheels'.
+pub fn fuse(vo: Option<Pose2>, wheels: Pose2, p: &DeadReckoningParams) -> Pose2 {
+    match vo {
+        Some(m)
+            if !p.enabled
+                || wrap_angle(m.theta - wheels.theta).abs()
+                    <= p.max_disagreement_deg.to_radians() =>
+        {
+            m
+        }
+        Some(_) | None if p.enabled => wheels,
+        _ => Pose2::IDENTITY,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_held_spin_command_reaches_the_protocols_turn_rate() {
+        let mut w = WheelOdometry::default();
+        let cmd = WheelCommand::new(-0.4, 0.4);
+        let mut theta = 0.0;
+        for _ in 0..200 {
+            let m = w.advance(&cmd, 0.05);
+            assert!(m.x.abs() < 1e-12 && m.y.abs() < 1e-12);
+            theta += m.theta;
+        }
+        // 10 s at 0.4 x 0.5 m/s x 2 / 0.12 m = 3.333 rad/s, less the lag's start
+        // (tau x rate = 0.267 rad).
+        let want = 10.0 * 0.4 * 0.5 * 2.0 / 0.12 - MOTOR_TAU_S * 0.4 * 0.5 * 2.0 / 0.12;
+        assert!((theta - want).abs() < 1e-9, "{theta} vs {want}");
+    }
+
+    #[test]
+    fn straight_driving_is_the_lagged_distance() {
+        let mut w = WheelOdometry::default();
+        let cmd = WheelCommand::new(0.5, 0.5);
+        let x: f64 = (0..100).map(|_| w.advance(&cmd, 0.05).x).sum();
+        let want = 0.25 * (5.0 - MOTOR_TAU_S * (1.0 - (-5.0 / MOTOR_TAU_S).exp()));
+        assert!((x - want).abs() < 1e-9, "{x} vs {want}");
+    }
+
+    #[test]
+    fn the_vo_counts_when_it_agrees_with_the_wheels() {
+        let on = DeadReckoningParams {
+            enabled: true,
+            ..Default::default()
+        };
+        let wheels = Pose2::new(0.0, 0.0, 0.15);
+        let vo = Pose2::new(0.01, 0.0, 0.13);
+        assert_eq!(fuse(Some(vo), wheels, &on), vo);
+        // The VO saw no turn while the wheels spun 0.4 rad: the wheels.
+        let still = Pose2::new(0.0, 0.0, 0.0);
+        assert_eq!(fuse(Some(still), Pose2::new(0.0, 0.0, 0.4), &on).theta, 0.4);
+        assert_eq!(fuse(None, wheels, &on), wheels);
+        // Off (the paper): the VO alone, and no motion without an update.
+        let off = DeadReckoningParams::default();
+        assert_eq!(fuse(Some(still), wheels, &off), still);
+        assert_eq!(fuse(None, wheels, &off), Pose2::IDENTITY);
+    }
+}
