@@ -66,14 +66,33 @@ pub fn line_angle_deg(
     Some((line_width_m / cut).min(1.0).acos().to_degrees())
 }
 
-/// The distance in metres from the robot (axle midpoint) to the straight floor line
-/// through the centres of the mask's set pixels on every `step`-th row of `rows`
-/// (image rows; `mask` holds `width`-pixel rows starting at image row `row_offset`),
-/// counting only columns `cols`, and leaving out rows where the line runs into the
-/// image's side. `None` with fewer than 3 such rows, or for a fit that runs across the
-/// heading (no forward extent).
+/// A straight line on the floor in the robot frame: lateral = `lateral_m` + `slope` x
+/// forward (metres, lateral positive to the left).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorLine {
+    pub lateral_m: f64,
+    pub slope: f64,
+}
+
+impl FloorLine {
+    /// Distance from the robot (axle midpoint) to the line, metres.
+    pub fn distance_from_robot_m(&self) -> f64 {
+        self.lateral_m.abs() / self.slope.hypot(1.0)
+    }
+
+    /// The line's lateral offset at `forward_m` ahead of the axle.
+    pub fn lateral_at(&self, forward_m: f64) -> f64 {
+        self.lateral_m + self.slope * forward_m
+    }
+}
+
+/// The straight floor line through the centres of the mask's set pixels on every
+/// `step`-th row of `rows` (image rows; `mask` holds `width`-pixel rows starting at
+/// image row `row_offset`), counting only columns `cols`, and leaving out rows where
+/// the line runs into the image's side. `None` with fewer than 3 such rows, or for a
+/// fit that runs across the heading (no forward extent).
 #[allow(clippy::too_many_arguments)]
-pub fn line_offset_m(
+pub fn fit_floor_line(
     mask: &[u8],
     width: usize,
     row_offset: usize,
@@ -82,7 +101,7 @@ pub fn line_offset_m(
     step: usize,
     k: &Intrinsics,
     mount: &CameraMount,
-) -> Option<f64> {
+) -> Option<FloorLine> {
     // Sums for the fit lateral = a + b forward.
     let (mut n, mut sf, mut sl, mut sff, mut sfl) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for v in rows.step_by(step.max(1)) {
@@ -122,9 +141,11 @@ pub fn line_offset_m(
     if n < 3.0 || det <= 1e-9 * n * n {
         return None;
     }
-    let b = (n * sfl - sf * sl) / det;
-    let a = (sl - b * sf) / n;
-    Some(a.abs() / b.hypot(1.0))
+    let slope = (n * sfl - sf * sl) / det;
+    Some(FloorLine {
+        lateral_m: (sl - slope * sf) / n,
+        slope,
+    })
 }
 
 #[cfg(test)]
@@ -239,9 +260,12 @@ mod tests {
             (0.3, -25.0),
         ] {
             let mask = half_of_line(offset, angle);
-            let d = line_offset_m(&mask, 640, 240, 240..480, 0..640, 4, &k, &m)
+            let fit = fit_floor_line(&mask, 640, 240, 240..480, 0..640, 4, &k, &m)
                 .unwrap_or_else(|| panic!("{offset} {angle}: no fit"));
+            let d = fit.distance_from_robot_m();
             let want = offset * angle.to_radians().cos();
+            let lateral_1m = offset + angle.to_radians().tan();
+            assert!((fit.lateral_at(1.0) - lateral_1m).abs() < 0.01);
             assert!(
                 (d - want.abs()).abs() < 0.01,
                 "{offset} {angle}: {d} vs {want}"
@@ -256,9 +280,9 @@ mod tests {
                 *a |= b;
             }
         }
-        let d = line_offset_m(&mask, 640, 240, 240..480, 250..400, 4, &k, &m).unwrap();
-        assert!(d < 0.01, "{d}");
+        let fit = fit_floor_line(&mask, 640, 240, 240..480, 250..400, 4, &k, &m).unwrap();
+        assert!(fit.distance_from_robot_m() < 0.01, "{fit:?}");
         // Too few rows: none.
-        assert!(line_offset_m(&[0u8; 640 * 240], 640, 240, 240..480, 0..640, 4, &k, &m).is_none());
+        assert!(fit_floor_line(&[0u8; 640 * 240], 640, 240, 240..480, 0..640, 4, &k, &m).is_none());
     }
 }

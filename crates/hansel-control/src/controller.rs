@@ -15,6 +15,7 @@ use hansel_perception::{
 };
 use serde::Serialize;
 
+use crate::alignment::FloorLine;
 use crate::decision::{Cues, DecisionLayer, LineCue, Phase, Threat};
 use crate::events::{secs, Behaviour, Event};
 use crate::params::ControlParams;
@@ -179,20 +180,27 @@ impl Controller {
                     )
                 })
                 .is_some_and(|a| a <= max_angle);
-        let (top, left) = (b.bbox.y as usize, b.bbox.x as usize);
         let offset_ok = max_offset >= 10.0
-            || crate::alignment::line_offset_m(
-                mask,
-                w,
-                offset,
-                top..top + b.bbox.height as usize,
-                left..left + b.bbox.width as usize,
-                LINE_FIT_ROW_STEP,
-                &self.k,
-                &self.mount,
-            )
-            .is_some_and(|d| d <= max_offset);
+            || self
+                .floor_line(b)
+                .is_some_and(|l| l.distance_from_robot_m() <= max_offset);
         angle_ok && offset_ok
+    }
+
+    /// The near blob's line on the floor (`alignment::fit_floor_line` over its box).
+    fn floor_line(&self, b: &hansel_perception::BlobStats) -> Option<FloorLine> {
+        let t = &self.perception.tracker;
+        let (top, left) = (b.bbox.y as usize, b.bbox.x as usize);
+        crate::alignment::fit_floor_line(
+            t.near_mask(),
+            self.k.width as usize,
+            t.near_row_offset(),
+            top..top + b.bbox.height as usize,
+            left..left + b.bbox.width as usize,
+            LINE_FIT_ROW_STEP,
+            &self.k,
+            &self.mount,
+        )
     }
 
     pub fn params(&self) -> &ControlParams {
@@ -273,7 +281,7 @@ impl Controller {
         {
             return self.safe_stop(now, format!("obstacles: {e}"), events, diag);
         }
-        let threat = self.threat(frame);
+        let threat = self.threat(frame, line.near.as_ref());
         probe.stage_done(TickStage::Obstacles);
         // The wheels drove the last command over the interval (dead_reckoning.rs).
         let wheels = self.wheels.advance(&self.last_command, interval_s);
@@ -420,13 +428,26 @@ impl Controller {
     ///
     /// A robot that is not driving forward (spinning in place in Stage 1, pivoting,
     /// stopped) is driving into nothing: it sees no threat.
-    fn threat(&self, frame: &RgbdFrame) -> Option<f64> {
+    ///
+    /// With `avoidance.path_along_line` and a near blob, the obstacle must also reach
+    /// the followed line's path (the blob's floor line, extended): coming out of a
+    /// corner the arc of a correcting command sweeps over a box 0.29 m beside the
+    /// outgoing segment that the line itself passes clear of.
+    fn threat(
+        &self,
+        frame: &RgbdFrame,
+        near: Option<&hansel_perception::BlobStats>,
+    ) -> Option<f64> {
         let c = self.last_command;
         if 0.5 * (c.left + c.right) <= MIN_FORWARD {
             return None;
         }
         let half = ROBOT_HALF_WIDTH_M + self.params.avoidance.threat_clearance_m;
         let kappa = self.path_curvature();
+        // With `path_along_line`, a followed line is the path too.
+        let line = near
+            .filter(|_| self.params.avoidance.path_along_line)
+            .and_then(|b| self.floor_line(b));
         let relevant = self.params.avoidance.resume_clearance_m;
         self.report
             .obstacles
@@ -448,7 +469,8 @@ impl Controller {
                 let right = -(x1 - self.k.cx) * z / self.k.fx;
                 // The arc's lateral offset at distance z: y = kappa z^2 / 2.
                 let arc = 0.5 * kappa * z * z;
-                left >= arc - half && right <= arc + half
+                let reaches = |y: f64| left >= y - half && right <= y + half;
+                reaches(arc) && line.is_none_or(|l| reaches(l.lateral_at(z)))
             })
             .map(|o| o.distance_m as f64)
             .fold(None, |best: Option<f64>, d| {

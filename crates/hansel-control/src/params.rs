@@ -124,6 +124,10 @@ pub struct AvoidanceParams {
     /// object beside the path is not in the way, and with the course boxes 0.29 m from
     /// the line any margin here made the robot pivot away from a line it was following.
     pub threat_clearance_m: f64,
+    /// While a near blob is followed, an obstacle is a threat only if it also reaches
+    /// the line's own path (the blob's floor line, extended), not only the arc of the
+    /// last command (false: the paper's test, the command's path alone).
+    pub path_along_line: bool,
     /// After a pivot's hard timeout, no new pivot for this long (unstated: 1.0 s), so
     /// that the warn behaviour can make progress instead of pivoting forever.
     pub pivot_cooldown_s: f64,
@@ -144,6 +148,7 @@ impl Default for AvoidanceParams {
             warn_turn: 0.15,
             pivot_turn: 0.35,
             threat_clearance_m: 0.0,
+            path_along_line: false,
             pivot_cooldown_s: 1.0,
             release_s: 0.3,
         }
