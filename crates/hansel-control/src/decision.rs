@@ -162,6 +162,8 @@ pub struct DecisionLayer {
     corner_side: Option<Side>,
     /// `corner_side` when the line went out of view: the side the course turns to.
     corner_at_loss: Option<Side>,
+    /// Seconds of this Stage 1 spent sweeping (`sweep_deg`).
+    swept_s: f64,
 }
 
 /// The decision of one tick.
@@ -189,6 +191,7 @@ impl DecisionLayer {
             followed_once: false,
             corner_side: None,
             corner_at_loss: None,
+            swept_s: 0.0,
         }
     }
 
@@ -457,6 +460,7 @@ impl DecisionLayer {
 
     fn start_stage1(&mut self, cycle: u32, now: Stamp, events: &mut Vec<Event>) -> Plan {
         let clockwise = self.spin_clockwise();
+        self.swept_s = 0.0;
         self.phase = Phase::Stage1 {
             cycle,
             spun_s: 0.0,
@@ -550,16 +554,46 @@ impl DecisionLayer {
         if count >= r.n_confirm {
             return self.reacquired(cycle, 1, now, events);
         }
+        // The sweep: in the first Stage 1 after a loss off a straight or curved
+        // stretch, turn back and forth within `sweep_deg` of the heading the line was
+        // followed at, for `sweep_s`, before the full spin: the line is most likely
+        // there (a worn stretch, a passing shadow), and a full turn away from it costs
+        // a whole revolution to come back. Sweeping ticks do not count against T_spin.
+        let mut clockwise = clockwise;
+        let sweeping = match self.heading_at_loss {
+            Some(expected)
+                if cycle == 0
+                    && r.sweep_deg > 0.0
+                    && self.corner_at_loss.is_none()
+                    && self.swept_s < r.sweep_s - 1e-9 =>
+            {
+                let dev = hansel_core::pose::wrap_angle(cues.pose.theta - expected);
+                if dev > r.sweep_deg.to_radians() {
+                    clockwise = true;
+                } else if dev < -r.sweep_deg.to_radians() {
+                    clockwise = false;
+                }
+                true
+            }
+            _ => false,
+        };
+        let turn = |spun_s: &mut f64, swept_s: &mut f64| {
+            if sweeping {
+                *swept_s += dt;
+            } else {
+                *spun_s += dt;
+            }
+        };
         let (command, behaviour) = if count > 0 && r.hold_on_candidate {
             (WheelCommand::STOP, Behaviour::Confirming)
         } else if cues.line.candidate && r.hold_on_candidate && !self.reversed(cues) {
-            spun_s += dt;
+            turn(&mut spun_s, &mut self.swept_s);
             (
                 self.spin_command(clockwise, r.candidate_spin_fraction),
                 Behaviour::Spin,
             )
         } else {
-            spun_s += dt;
+            turn(&mut spun_s, &mut self.swept_s);
             (
                 self.spin_command(clockwise, r.spin_fraction),
                 Behaviour::Spin,

@@ -217,6 +217,11 @@ pub struct RecoveryParams {
     pub hold_on_candidate: bool,
     pub candidate_area_px: u32,
     pub candidate_spin_fraction: f64,
+    /// The first Stage 1 after a loss off a straight or curved stretch first sweeps
+    /// within this angle of the heading the line was followed at (0 = off, the
+    /// paper's spin), for at most `sweep_s` seconds, not counted against T_spin.
+    pub sweep_deg: f64,
+    pub sweep_s: f64,
     /// Count confirmations while driving to a breadcrumb (the paper only spins).
     pub confirm_during_navigation: bool,
     /// On arrival, turn to the crumb's heading (the line's direction there) first.
@@ -267,6 +272,8 @@ impl Default for RecoveryParams {
             nav_align_deg: 15.0,
             arrive_m: 0.05,
             spin_direction: SpinDirection::LastSeen,
+            sweep_deg: 0.0,
+            sweep_s: 0.0,
             hold_on_candidate: true,
             candidate_area_px: 150,
             candidate_spin_fraction: 0.12,
@@ -487,6 +494,8 @@ impl ControlParams {
             0.01,
             10.0,
         )?;
+        check("recovery.sweep_deg", r.sweep_deg, 0.0, 90.0)?;
+        check("recovery.sweep_s", r.sweep_s, 0.0, 10.0)?;
         check("recovery.nav_align_deg", r.nav_align_deg, 0.0, 180.0)?;
         check("recovery.arrive_m", r.arrive_m, 0.001, 1.0)?;
         check(

@@ -224,6 +224,18 @@ impl Script {
     }
 }
 
+/// Ticks of the first Stage 1 after a loss off a straight stretch with the pose
+/// standing still: the sweep (tuned), then T_spin.
+fn first_stage1_ticks(p: &ControlParams) -> usize {
+    let r = &p.recovery;
+    let sweep = if r.sweep_deg > 0.0 {
+        ticks(r.sweep_s)
+    } else {
+        0
+    };
+    sweep + ticks(r.spin_max_s)
+}
+
 /// The magnitude of an in-place turn: both wheels equal and opposite.
 fn spin_rate(c: WheelCommand) -> f64 {
     assert!(
@@ -460,6 +472,43 @@ fn ticks_spent_holding_for_a_confirmation_do_not_count_against_t_spin() {
     assert_eq!(t.k, l + t1 + held);
 }
 
+#[test]
+fn tuned_sweeps_round_the_lines_heading_before_the_full_spin() {
+    let mut s = Script::load("tuned");
+    let r = s.p().recovery.clone();
+    assert!(r.sweep_deg > 0.0 && r.sweep_s > 0.0, "tuned sweeps");
+    let l = s.follow_then_lose(0.0);
+    // The heading follows the in-place turn the commands ask for (0.5 m/s wheels, 0.12
+    // m apart), starting with Stage 1's first command.
+    let turn = |c: WheelCommand| 0.5 * (c.right - c.left) / 0.12 * DT;
+    s.pose.theta = wrap_angle(s.pose.theta + turn(s.log[l].command()));
+    let (sweep, spin) = (ticks(r.sweep_s), ticks(r.spin_max_s));
+    let step = turn(WheelCommand::new(-r.spin_fraction, r.spin_fraction));
+    let mut reversals = 0;
+    let mut last = spin_rate(s.log[l].command()).signum();
+    for k in 0..sweep + spin {
+        let t = s.tick(lost());
+        if t.has(|e| matches!(e, Event::Stage1Timeout { .. })) {
+            assert_eq!(t.k, l + 1 + k);
+            assert_eq!(k + 1, sweep + spin, "T_spin counts only after the sweep");
+            return;
+        }
+        let dir = spin_rate(t.command()).signum();
+        if k < sweep {
+            // Within the sweep angle, give or take the step that crosses it.
+            assert!(
+                s.pose.theta.abs() <= r.sweep_deg.to_radians() + step + 1e-9,
+                "tick {k}: heading {} deg",
+                s.pose.theta.to_degrees()
+            );
+            reversals += (dir != last) as usize;
+        }
+        last = dir;
+        s.pose.theta = wrap_angle(s.pose.theta + turn(t.command()));
+    }
+    panic!("no Stage 1 timeout after the sweep and T_spin ({reversals} reversals)");
+}
+
 // =====================================================================================
 // Stage 2 and the cycle budget
 // =====================================================================================
@@ -569,6 +618,7 @@ fn the_paper_ignores_confirmations_while_navigating_and_tuned_counts_them() {
     // tuned: hold while confirming, then reacquire in Stage 2.
     let mut s = with_crumbs("tuned");
     s.follow_then_lose(0.1);
+    let t1 = first_stage1_ticks(s.p());
     s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage2Started { .. }));
     for t in s.run(n - 1, confirming()) {
         assert_eq!(t.behaviour(), Behaviour::Confirming);
@@ -589,7 +639,7 @@ fn the_paper_ignores_confirmations_while_navigating_and_tuned_counts_them() {
 fn tuned_turns_to_the_crumb_heading_on_arrival() {
     let mut s = with_crumbs("tuned");
     s.follow_then_lose(0.1);
-    let t1 = ticks(s.p().recovery.spin_max_s);
+    let t1 = first_stage1_ticks(s.p());
     s.run_until(lost(), t1 + 1, |e| matches!(e, Event::Stage2Started { .. }));
     let target = expected_target(&crumbs(), &s.pose, s.p().recovery.crumb_min_distance_m);
     // Arrive facing 90 deg off the crumb's heading.
