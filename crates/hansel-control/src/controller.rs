@@ -16,6 +16,7 @@ use hansel_perception::{
 use serde::Serialize;
 
 use crate::alignment::FloorLine;
+use crate::dead_reckoning::WHEEL_SEPARATION_M;
 use crate::decision::{Cues, DecisionLayer, LineCue, Phase, Threat};
 use crate::events::{secs, Behaviour, Event};
 use crate::params::ControlParams;
@@ -27,8 +28,6 @@ const ROBOT_HALF_WIDTH_M: f64 = 0.07;
 const MIN_FORWARD: f64 = 0.05;
 /// Candidate pixels within this of an obstacle's median depth belong to it, metres.
 const OBSTACLE_DEPTH_TOL_M: f32 = 0.35;
-/// The JetBot's wheel separation, metres (PROTOCOL.md), for the path's curvature.
-const WHEEL_SEPARATION_M: f64 = 0.12;
 /// Rows of the near blob between the points of the floor line fit (`alignment.rs`).
 const LINE_FIT_ROW_STEP: usize = 4;
 
