@@ -41,7 +41,11 @@
 //! faces the way the line runs: within `reacquire_heading_limit_deg` of the heading it
 //! was last followed at (after a Stage 2 arrival, of the crumb's heading), or up to
 //! `reversal_limit_deg` toward the side of a corner seen before the loss. Stage 1 also
-//! spins toward that corner's side first.
+//! spins toward that corner's side first. With `sweep_deg` (tuned), the first Stage 1
+//! after a loss away from a corner turns back and forth within that angle of the
+//! followed heading for up to `sweep_s` before the full spin; those ticks do not count
+//! against T_spin. (The heading is the controller's pose: VO, and with
+//! `dead_reckoning` the wheels where the VO gives no update.)
 
 use hansel_core::{Pose2, Stamp, WheelCommand};
 use hansel_odometry::LineMap;
