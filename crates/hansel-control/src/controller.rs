@@ -444,8 +444,9 @@ impl Controller {
         let half = ROBOT_HALF_WIDTH_M + self.params.avoidance.threat_clearance_m;
         let kappa = self.path_curvature();
         // With `path_along_line`, a followed line is the path too.
+        // (Fitted only when some obstacle could be a threat.)
         let line = near
-            .filter(|_| self.params.avoidance.path_along_line)
+            .filter(|_| self.params.avoidance.path_along_line && !self.report.obstacles.is_empty())
             .and_then(|b| self.floor_line(b));
         let relevant = self.params.avoidance.resume_clearance_m;
         self.report
