@@ -36,7 +36,7 @@ pub use camera::{CameraMount, Distortion};
 pub use error::{OdometryError, Result};
 pub use features::GrayImage;
 pub use line_map::LineMap;
-pub use params::{VoMethod, VoParams};
+pub use params::{Tracking, VoMethod, VoParams};
 pub use pose::integration::PoseUncertainty;
 pub use replay::{replay, replay_frames, ReplayReport};
 pub use two_view::{two_view, two_view_with, TwoViewResult};

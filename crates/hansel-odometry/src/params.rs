@@ -20,11 +20,31 @@ pub enum VoMethod {
     Rgbd,
 }
 
+/// What each frame is matched against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tracking {
+    /// The previous frame (the paper, the reference): every step's error adds up.
+    FrameToFrame,
+    /// A keyframe kept while the motion since it stays small (hansel): the error adds
+    /// up per keyframe. See [`crate::vo`].
+    Keyframe,
+}
+
 /// Every constant of the VO front end and motion estimation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VoParams {
     pub method: VoMethod,
+    pub tracking: Tracking,
+    /// Keyframe tracking: a new keyframe when the camera has moved more than this, turned
+    /// more than this, or fewer inliers than this remain against the keyframe (hansel).
+    pub keyframe_max_translation_m: f64,
+    pub keyframe_max_rotation_deg: f64,
+    pub keyframe_min_inliers: usize,
+    /// ... or fewer than this fraction of the inliers of the first frame tracked
+    /// against it (the overlap is shrinking).
+    pub keyframe_min_inlier_fraction: f64,
     /// GFTT: at most this many corners (reference 500).
     pub max_corners: usize,
     /// GFTT: response threshold relative to the frame's strongest (reference 0.01).
@@ -89,6 +109,11 @@ impl Default for VoParams {
     fn default() -> Self {
         VoParams {
             method: VoMethod::FivePoint,
+            tracking: Tracking::FrameToFrame,
+            keyframe_max_translation_m: 0.25,
+            keyframe_max_rotation_deg: 15.0,
+            keyframe_min_inliers: 30,
+            keyframe_min_inlier_fraction: 0.7,
             max_corners: 500,
             quality: 0.01,
             min_distance: 7.0,
@@ -131,10 +156,11 @@ impl VoParams {
         VoParams::default()
     }
 
-    /// hansel's RGB-D method with the same front end.
+    /// hansel's RGB-D method with the same front end, tracked against keyframes.
     pub fn rgbd() -> VoParams {
         VoParams {
             method: VoMethod::Rgbd,
+            tracking: Tracking::Keyframe,
             ..VoParams::default()
         }
     }
@@ -191,6 +217,13 @@ impl VoParams {
             && self.max_step_rotation_deg <= 180.0)
         {
             return bad("max_step_translation_m > 0 and max_step_rotation_deg in (0, 180]");
+        }
+        if !(pos(self.keyframe_max_translation_m)
+            && pos(self.keyframe_max_rotation_deg)
+            && self.keyframe_max_rotation_deg <= self.max_step_rotation_deg
+            && (0.0..=1.0).contains(&self.keyframe_min_inlier_fraction))
+        {
+            return bad("keyframe limits must be positive, the turn at most max_step_rotation_deg, the inlier fraction in [0, 1]");
         }
         let sig = [
             self.sigma_xy_per_step_m,

@@ -8,6 +8,15 @@
 //! motion is implausibly large, is a flagged no-update step: the pose is kept and its
 //! uncertainty grows. The current frame then becomes the reference for the next one
 //! (the motion over a failed step is lost, and flagged).
+//!
+//! Tracking ([`Tracking`]): the paper (and the reference) match each frame against the
+//! previous one, so every step's error adds to the pose. With `tracking = "keyframe"`
+//! (hansel) each frame is matched against a keyframe instead, and the step's motion is
+//! T_cur_prev = T_cur_kf * T_prev_kf^-1, so the pose error grows per keyframe, not per
+//! frame: at 0.2 m/s a frame moves 1 cm, a keyframe is kept for up to
+//! `keyframe_max_translation_m` / `keyframe_max_rotation_deg` or until fewer than
+//! `keyframe_min_inliers` inliers remain. A failed match against the keyframe falls
+//! back to the previous frame; the frame so tracked becomes the new keyframe.
 
 use hansel_core::nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector2, Vector3};
 use hansel_core::rng::Rng;
@@ -25,7 +34,7 @@ use crate::optim::Lm;
 use crate::pnp::{self, PnpConfig};
 use crate::pose::integration::{PoseIntegrator, PoseUncertainty};
 use crate::rotation_only;
-use crate::{OdometryError, Result, VoMethod, VoParams};
+use crate::{OdometryError, Result, Tracking, VoMethod, VoParams};
 
 /// The model that gave an updated step's motion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -104,6 +113,19 @@ struct FrameFeatures {
     depth: Vec<f32>,
 }
 
+impl FrameFeatures {
+    /// Room for `n` corners: the three frames' buffers trade places every step, so
+    /// each is sized for the most corners up front (no allocation in steady state).
+    fn with_capacity(n: usize) -> FrameFeatures {
+        FrameFeatures {
+            corners: Vec::with_capacity(n),
+            desc: Vec::with_capacity(n),
+            norm: Vec::with_capacity(n),
+            depth: Vec::with_capacity(n),
+        }
+    }
+}
+
 struct Motion {
     r: Matrix3<f64>,
     t: Vector3<f64>,
@@ -127,6 +149,13 @@ pub struct VisualOdometry {
     prev: FrameFeatures,
     cur: FrameFeatures,
     has_prev: bool,
+    /// Keyframe tracking: the keyframe's features, T_prev_kf, and whether the previous
+    /// frame is the keyframe itself.
+    kf: FrameFeatures,
+    prev_from_kf: Pose3,
+    prev_is_kf: bool,
+    /// Inliers of the first frame tracked against the keyframe (the overlap to keep).
+    kf_first_inliers: usize,
     matches: Vec<Match>,
     x1: Vec<Vector2<f64>>,
     x2: Vec<Vector2<f64>>,
@@ -135,6 +164,15 @@ pub struct VisualOdometry {
     x2_3d: Vec<Vector2<f64>>,
     inlier: Vec<bool>,
     scratch: Vec<f64>,
+    /// This step's T_cur_kf and inlier count, when it was tracked against the keyframe.
+    tracked_kf: Option<(Pose3, usize)>,
+}
+
+/// The frame a step is matched against.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Reference {
+    Previous,
+    Keyframe,
 }
 
 impl VisualOdometry {
@@ -146,6 +184,7 @@ impl VisualOdometry {
         intrinsics.validate()?;
         mount.validate()?;
         params.validate()?;
+        let n = params.max_corners;
         Ok(VisualOdometry {
             k: intrinsics,
             dist: Distortion::default(),
@@ -157,9 +196,13 @@ impl VisualOdometry {
             orb: OrbExtractor::new(),
             lm: Lm::default(),
             raw_corners: Vec::new(),
-            prev: FrameFeatures::default(),
-            cur: FrameFeatures::default(),
+            prev: FrameFeatures::with_capacity(n),
+            cur: FrameFeatures::with_capacity(n),
             has_prev: false,
+            kf: FrameFeatures::with_capacity(n),
+            prev_from_kf: Pose3::identity(),
+            prev_is_kf: true,
+            kf_first_inliers: 0,
             matches: Vec::new(),
             x1: Vec::new(),
             x2: Vec::new(),
@@ -168,6 +211,7 @@ impl VisualOdometry {
             x2_3d: Vec::new(),
             inlier: Vec::new(),
             scratch: Vec::new(),
+            tracked_kf: None,
         })
     }
 
@@ -188,6 +232,8 @@ impl VisualOdometry {
     /// Forgets the previous frame and returns to the start pose (and the RANSAC seed).
     pub fn reset(&mut self) {
         self.has_prev = false;
+        self.prev_is_kf = true;
+        self.prev_from_kf = Pose3::identity();
         self.integrator.reset();
         self.rng = Rng::derive(self.params.seed, 0x564F);
     }
@@ -208,7 +254,40 @@ impl VisualOdometry {
         self.gray.set_from_rgb(w, h, &frame.rgb);
         self.extract(Some(&frame.depth_m));
         let out = self.track();
-        Ok(self.finish(frame.stamp, out))
+        let step = self.finish(frame.stamp, out);
+        self.advance_reference(&step);
+        Ok(step)
+    }
+
+    /// Makes the current frame the previous one and, in keyframe tracking, decides
+    /// whether it also becomes the keyframe.
+    fn advance_reference(&mut self, step: &VoStep) {
+        if self.params.tracking == Tracking::FrameToFrame {
+            std::mem::swap(&mut self.prev, &mut self.cur);
+            return;
+        }
+        if step.is_update() && self.prev_is_kf {
+            self.kf_first_inliers = step.inliers;
+        }
+        let keep = step.is_update()
+            && self.tracked_kf.is_some_and(|(cur_from_kf, inliers)| {
+                let p = &self.params;
+                let angle = cur_from_kf.rotation().angle().to_degrees();
+                inliers >= p.keyframe_min_inliers
+                    && inliers as f64
+                        >= p.keyframe_min_inlier_fraction * self.kf_first_inliers as f64
+                    && cur_from_kf.translation().norm() <= p.keyframe_max_translation_m
+                    && angle <= p.keyframe_max_rotation_deg
+            });
+        if keep {
+            self.prev_from_kf = self.tracked_kf.expect("kept").0;
+            std::mem::swap(&mut self.prev, &mut self.cur);
+            self.prev_is_kf = false;
+        } else {
+            std::mem::swap(&mut self.kf, &mut self.cur);
+            self.prev_from_kf = Pose3::identity();
+            self.prev_is_kf = true;
+        }
     }
 
     /// One VO step on a grey image without depth (the five-point path can then give
@@ -222,12 +301,13 @@ impl VisualOdometry {
             )));
         }
         self.gray.clone_from(gray);
+        std::mem::swap(&mut self.prev, &mut self.cur);
         self.extract(None);
         Ok(())
     }
 
+    /// Features of `self.gray` (and depth) into `self.cur`.
     fn extract(&mut self, depth: Option<&[f32]>) {
-        std::mem::swap(&mut self.prev, &mut self.cur);
         let p = &self.params;
         self.gftt.detect(
             &self.gray,
@@ -260,36 +340,89 @@ impl VisualOdometry {
         }
     }
 
-    /// Matches the previous frame's features to the current ones and estimates the
-    /// motion. Leaves the current frame as the next reference.
+    /// Matches the reference frame's features (the keyframe, or the previous frame) to
+    /// the current ones and estimates T_cur_prev.
     fn track(&mut self) -> (std::result::Result<Motion, NoUpdateReason>, usize) {
+        self.tracked_kf = None;
         let had_prev = self.has_prev;
         self.has_prev = true;
         if !had_prev {
             return (Err(NoUpdateReason::FirstFrame), 0);
         }
-        let p = &self.params;
-        if self.cur.desc.len() < p.min_features || self.prev.desc.len() < p.min_features {
-            return (Err(NoUpdateReason::TooFewFeatures), 0);
+        if self.params.tracking == Tracking::FrameToFrame || self.prev_is_kf {
+            let reference = if self.params.tracking == Tracking::FrameToFrame {
+                Reference::Previous
+            } else {
+                Reference::Keyframe
+            };
+            let (res, nm) = self.solve(reference);
+            if let (Ok(m), Reference::Keyframe) = (&res, reference) {
+                self.tracked_kf = Some((pose3(&m.r, &m.t), m.inliers));
+            }
+            return (res, nm);
         }
-        match_ratio(&self.prev.desc, &self.cur.desc, p.ratio, &mut self.matches);
-        let nm = self.matches.len();
-        if nm < p.min_matches {
-            return (Err(NoUpdateReason::TooFewMatches), nm);
+        // Keyframe tracking with frames in between: T_cur_prev = T_cur_kf * T_prev_kf^-1.
+        let (res, nm) = self.solve(Reference::Keyframe);
+        match res {
+            Ok(mut m) => {
+                let cur_from_kf = pose3(&m.r, &m.t);
+                self.tracked_kf = Some((cur_from_kf, m.inliers));
+                let rel = cur_from_kf.compose(&self.prev_from_kf.inverse());
+                m.r = rel.rotation().to_rotation_matrix().into_inner();
+                // A rotation-only fit says the camera did not translate since the
+                // keyframe was taken; it says nothing of the translation before.
+                m.t = if m.model == MotionModel::RotationOnly {
+                    Vector3::zeros()
+                } else {
+                    rel.translation()
+                };
+                (Ok(m), nm)
+            }
+            Err(_) => self.solve(Reference::Previous),
         }
-        self.x1.clear();
-        self.x2.clear();
-        self.z1.clear();
-        for m in &self.matches {
-            self.x1.push(self.prev.norm[m.query as usize]);
-            self.x2.push(self.cur.norm[m.train as usize]);
-            self.z1.push(self.prev.depth[m.query as usize]);
+    }
+
+    /// Matches `reference`'s features to the current frame's and estimates
+    /// T_cur_reference by the selected [`VoMethod`].
+    fn solve(
+        &mut self,
+        reference: Reference,
+    ) -> (std::result::Result<Motion, NoUpdateReason>, usize) {
+        if let Err(e) = self.correspond(reference) {
+            return (Err(e), self.matches.len());
         }
         let res = match self.params.method {
             VoMethod::FivePoint => self.five_point(false),
             VoMethod::Rgbd => self.rgbd(),
         };
-        (res, nm)
+        (res, self.matches.len())
+    }
+
+    /// Ratio-test matches of `reference` (query) to the current frame (train), into
+    /// `x1` / `z1` (reference: normalised point, depth) and `x2` (current).
+    fn correspond(&mut self, reference: Reference) -> std::result::Result<(), NoUpdateReason> {
+        let r = match reference {
+            Reference::Previous => &self.prev,
+            Reference::Keyframe => &self.kf,
+        };
+        let p = &self.params;
+        self.matches.clear();
+        if self.cur.desc.len() < p.min_features || r.desc.len() < p.min_features {
+            return Err(NoUpdateReason::TooFewFeatures);
+        }
+        match_ratio(&r.desc, &self.cur.desc, p.ratio, &mut self.matches);
+        if self.matches.len() < p.min_matches {
+            return Err(NoUpdateReason::TooFewMatches);
+        }
+        self.x1.clear();
+        self.x2.clear();
+        self.z1.clear();
+        for m in &self.matches {
+            self.x1.push(r.norm[m.query as usize]);
+            self.x2.push(self.cur.norm[m.train as usize]);
+            self.z1.push(r.depth[m.query as usize]);
+        }
+        Ok(())
     }
 
     fn focal(&self) -> f64 {
@@ -474,21 +607,8 @@ impl VisualOdometry {
     /// `features_of_gray` (unit translation), with the match count.
     pub(crate) fn two_view_motion(&mut self) -> std::result::Result<TwoViewMotion, NoUpdateReason> {
         self.has_prev = true;
-        let p = &self.params;
         let feats = [self.prev.desc.len(), self.cur.desc.len()];
-        if feats[0] < p.min_features || feats[1] < p.min_features {
-            return Err(NoUpdateReason::TooFewFeatures);
-        }
-        match_ratio(&self.prev.desc, &self.cur.desc, p.ratio, &mut self.matches);
-        if self.matches.len() < p.min_matches {
-            return Err(NoUpdateReason::TooFewMatches);
-        }
-        self.x1.clear();
-        self.x2.clear();
-        for m in &self.matches {
-            self.x1.push(self.prev.norm[m.query as usize]);
-            self.x2.push(self.cur.norm[m.train as usize]);
-        }
+        self.correspond(Reference::Previous)?;
         let est = self.essential_msac()?;
         Ok(TwoViewMotion {
             r: est.r,

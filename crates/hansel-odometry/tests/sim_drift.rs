@@ -1,31 +1,40 @@
 //! Visual odometry on simulated laps: drift over a lap driven by the ground-truth
-//! follower, and the position change over a spin in place (issue: drift at most 2 % of
-//! the distance in the office; a 360 deg spin moves the estimate by less than 2 cm).
+//! follower at `hansel sim drive`'s 0.2 m/s, and the position change over a spin in
+//! place (issue: drift at most 2 % of the distance in the office; a 360 deg spin moves
+//! the estimate by less than 2 cm).
 //!
-//! `drift_matrix` (ignored: several minutes) prints every course in both worlds for both
-//! methods: `cargo test --release -p hansel-odometry --test sim_drift -- --ignored --nocapture`.
+//! `drift_matrix` (ignored: a minute in release) prints every course in both worlds for
+//! the RGB-D method with keyframes (hansel's default), the same frame to frame, and the
+//! paper's five-point method:
+//! `cargo test --release -p hansel-odometry --test sim_drift -- --ignored --nocapture`.
 
 use std::sync::Arc;
 
 use hansel_core::{Intrinsics, Pose2, RgbdFrame, WheelCommand};
-use hansel_odometry::{CameraMount, VisualOdometry, VoMethod, VoParams};
+use hansel_odometry::{CameraMount, Tracking, VisualOdometry, VoParams};
 use hansel_sim::follower::PurePursuit;
 use hansel_sim::{builtin, EpisodeConfig, FaultKind, Simulation};
 
-fn params(method: VoMethod) -> VoParams {
-    match method {
-        VoMethod::Rgbd => VoParams::rgbd(),
-        VoMethod::FivePoint => VoParams::five_point(),
-    }
+/// The variants measured: name and parameters.
+fn variants() -> [(&'static str, VoParams); 3] {
+    let f2f = VoParams {
+        tracking: Tracking::FrameToFrame,
+        ..VoParams::rgbd()
+    };
+    [
+        ("rgbd keyframe", VoParams::rgbd()),
+        ("rgbd frame-to-frame", f2f),
+        ("five_point (paper)", VoParams::five_point()),
+    ]
 }
 
-fn vo(method: VoMethod) -> VisualOdometry {
-    VisualOdometry::new(Intrinsics::paper(), CameraMount::default(), params(method))
+fn vo(params: &VoParams) -> VisualOdometry {
+    VisualOdometry::new(Intrinsics::paper(), CameraMount::default(), params.clone())
         .expect("valid VO")
 }
 
 /// Drives one lap; returns (distance driven, final position error, final heading error deg).
-fn lap(course: &str, world: &str, method: VoMethod, speed: f64) -> (f64, f64, f64) {
+fn lap(course: &str, world: &str, params: &VoParams, speed: f64) -> (f64, f64, f64) {
     let scene = Arc::new(builtin::scene(course, world).unwrap());
     let perimeter = scene.course.perimeter_m();
     let mut sim = Simulation::new(scene.clone(), EpisodeConfig::new(7, FaultKind::None)).unwrap();
@@ -34,7 +43,7 @@ fn lap(course: &str, world: &str, method: VoMethod, speed: f64) -> (f64, f64, f6
         speed_mps: speed,
         ..PurePursuit::default()
     };
-    let mut vo = vo(method);
+    let mut vo = vo(params);
     let mut frame = RgbdFrame::default();
     let mut est = Pose2::IDENTITY;
     let mut dist = 0.0;
@@ -58,12 +67,12 @@ fn lap(course: &str, world: &str, method: VoMethod, speed: f64) -> (f64, f64, f6
 }
 
 /// Spins in place through a full turn; returns (turned deg, estimated position change m).
-fn spin(world: &str, method: VoMethod) -> (f64, f64) {
+fn spin(world: &str, params: &VoParams) -> (f64, f64) {
     let scene = Arc::new(builtin::scene("oval", world).unwrap());
     let mut cfg = EpisodeConfig::new(3, FaultKind::None);
     cfg.start = Some(Pose2::new(0.0, 0.0, 0.0)); // the oval's centre: floor all around
     let mut sim = Simulation::new(scene, cfg).unwrap();
-    let mut vo = vo(method);
+    let mut vo = vo(params);
     let mut frame = RgbdFrame::default();
     let mut turned = 0.0;
     let mut theta = sim.robot().pose.theta;
@@ -84,19 +93,25 @@ fn spin(world: &str, method: VoMethod) -> (f64, f64) {
 }
 
 #[test]
-fn one_office_lap_drifts_less_than_2_percent_with_rgbd() {
-    let (dist, err, dth) = lap("oval", "office", VoMethod::Rgbd, 0.3);
-    let drift = err / dist;
-    println!(
-        "oval/office rgbd: {dist:.2} m driven, {err:.3} m error ({:.2} %), heading {dth:.2} deg",
-        100.0 * drift
-    );
-    assert!(drift <= 0.02, "drift {:.2} % of {dist:.2} m", 100.0 * drift);
+fn every_office_lap_drifts_less_than_2_percent_with_rgbd() {
+    for course in ["oval", "arrows", "triangle"] {
+        let (dist, err, dth) = lap(course, "office", &VoParams::rgbd(), 0.2);
+        let drift = err / dist;
+        println!(
+            "{course}/office rgbd: {dist:.2} m driven, {err:.3} m error ({:.2} %), heading {dth:.2} deg",
+            100.0 * drift
+        );
+        assert!(
+            drift <= 0.02,
+            "{course}: drift {:.2} % of {dist:.2} m",
+            100.0 * drift
+        );
+    }
 }
 
 #[test]
 fn a_full_spin_in_place_moves_the_estimate_less_than_2_cm() {
-    let (turned, moved) = spin("office", VoMethod::Rgbd);
+    let (turned, moved) = spin("office", &VoParams::rgbd());
     println!(
         "spin office rgbd: {turned:.0} deg, estimate moved {:.1} mm",
         1000.0 * moved
@@ -109,22 +124,23 @@ fn a_full_spin_in_place_moves_the_estimate_less_than_2_cm() {
 #[ignore]
 fn drift_matrix() {
     println!("| course | world | method | driven m | error m | drift % | heading deg |");
+    println!("|---|---|---|---|---|---|---|");
     for course in ["oval", "arrows", "triangle"] {
         for world in ["office", "factory_hall"] {
-            for m in [VoMethod::Rgbd, VoMethod::FivePoint] {
-                let (d, e, h) = lap(course, world, m, 0.2);
+            for (name, p) in variants() {
+                let (d, e, h) = lap(course, world, &p, 0.2);
                 println!(
-                    "| {course} | {world} | {m:?} | {d:.2} | {e:.3} | {:.2} | {h:.1} |",
+                    "| {course} | {world} | {name} | {d:.2} | {e:.3} | {:.2} | {h:.1} |",
                     100.0 * e / d
                 );
             }
         }
     }
     for world in ["office", "factory_hall"] {
-        for m in [VoMethod::Rgbd, VoMethod::FivePoint] {
-            let (t, moved) = spin(world, m);
+        for (name, p) in variants() {
+            let (t, moved) = spin(world, &p);
             println!(
-                "spin {world} {m:?}: {t:.0} deg, moved {:.1} mm",
+                "spin {world} {name}: {t:.0} deg, moved {:.1} mm",
                 1000.0 * moved
             );
         }

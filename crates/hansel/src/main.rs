@@ -70,6 +70,10 @@ enum Cmd {
         /// five_point (the paper's) or rgbd (hansel's).
         #[arg(long, default_value = "rgbd")]
         method: String,
+        /// keyframe or frame_to_frame; default: the method's own (rgbd keyframe,
+        /// five_point frame_to_frame as the paper).
+        #[arg(long)]
+        tracking: Option<String>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -248,7 +252,12 @@ fn main() -> Result<()> {
             intrinsics,
             distortion,
         }) => vo_cmd::two_view(&a, &b, &intrinsics, distortion.as_deref()),
-        Cmd::Replay { tum, method, out } => vo_cmd::replay(&tum, &method, &out),
+        Cmd::Replay {
+            tum,
+            method,
+            tracking,
+            out,
+        } => vo_cmd::replay(&tum, &method, tracking.as_deref(), &out),
         Cmd::Bench(c) => bench_cmd::run(c),
     }
 }

@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use hansel_core::pngio;
 use hansel_core::tum::TumSequence;
 use hansel_core::Intrinsics;
-use hansel_odometry::{two_view_with, Distortion, GrayImage, VoMethod, VoParams};
+use hansel_odometry::{two_view_with, Distortion, GrayImage, Tracking, VoMethod, VoParams};
 
 fn numbers(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
     let v: Vec<f64> = s
@@ -60,17 +60,24 @@ pub fn two_view(a: &Path, b: &Path, intrinsics: &str, distortion: Option<&str>) 
     Ok(())
 }
 
-pub fn replay(dir: &Path, method: &str, out: &Path) -> Result<()> {
+pub fn replay(dir: &Path, method: &str, tracking: Option<&str>, out: &Path) -> Result<()> {
     let seq = TumSequence::open(dir)?;
     if seq.is_empty() {
         bail!("{}: no associated RGB-D pairs", dir.display());
     }
-    let params = method_params(method)?;
+    let mut params = method_params(method)?;
+    params.tracking = match tracking {
+        None => params.tracking,
+        Some("keyframe") => Tracking::Keyframe,
+        Some("frame_to_frame") => Tracking::FrameToFrame,
+        Some(other) => bail!("--tracking {other:?}: expected keyframe or frame_to_frame"),
+    };
     let report = hansel_odometry::replay(&seq, &params)?;
     report.write(out)?;
     write_plot(&seq, &report, out)?;
     let summary = serde_json::json!({
         "method": match report.method { VoMethod::FivePoint => "five_point", VoMethod::Rgbd => "rgbd" },
+        "tracking": params.tracking,
         "frames": report.frames, "updates": report.updates, "no_updates": report.no_updates,
         "ate_m": report.ate_m, "rpe_per_m": report.rpe_per_m,
         "final_position_error_m": report.final_position_error_m,
