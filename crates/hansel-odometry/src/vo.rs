@@ -433,12 +433,13 @@ impl VisualOdometry {
     /// with at least `min_inliers` inliers.
     fn essential_msac(
         &mut self,
+        max_iters: usize,
     ) -> std::result::Result<five_point::EssentialEstimate, NoUpdateReason> {
         let p = &self.params;
         let cfg = RansacConfig {
             threshold: p.ransac_threshold_px / self.focal(),
             confidence: p.ransac_confidence,
-            max_iters: p.ransac_max_iters,
+            max_iters,
             refine: p.essential_refine,
         };
         let est = five_point::estimate(
@@ -458,9 +459,16 @@ impl VisualOdometry {
 
     /// The paper's path: five-point MSAC, recoverPose, depth scale (Eq. "depth scale":
     /// s = median_i z_meas,i / z_tri,i over inliers with both depths positive).
-    /// With `check_spread`, the ratios must also agree (RGB-D method's fallback).
-    fn five_point(&mut self, check_spread: bool) -> std::result::Result<Motion, NoUpdateReason> {
-        let est = self.essential_msac()?;
+    /// As the RGB-D method's `fallback`, the ratios must also agree and the iterations are
+    /// capped at `fallback_max_iters`.
+    fn five_point(&mut self, fallback: bool) -> std::result::Result<Motion, NoUpdateReason> {
+        let p = &self.params;
+        let iters = if fallback {
+            p.fallback_max_iters
+        } else {
+            p.ransac_max_iters
+        };
+        let est = self.essential_msac(iters)?;
         self.scratch.clear();
         for i in 0..self.x1.len() {
             if !self.inlier[i] || self.z1[i] <= 0.0 {
@@ -476,7 +484,7 @@ impl VisualOdometry {
             return Err(NoUpdateReason::NoDepth);
         }
         let s = median(&mut self.scratch).ok_or(NoUpdateReason::NoDepth)?;
-        if check_spread {
+        if fallback {
             for v in self.scratch.iter_mut() {
                 *v = (*v - s).abs();
             }
@@ -609,7 +617,7 @@ impl VisualOdometry {
         self.has_prev = true;
         let feats = [self.prev.desc.len(), self.cur.desc.len()];
         self.correspond(Reference::Previous)?;
-        let est = self.essential_msac()?;
+        let est = self.essential_msac(self.params.ransac_max_iters)?;
         Ok(TwoViewMotion {
             r: est.r,
             t: est.t,
