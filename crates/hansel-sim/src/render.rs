@@ -373,6 +373,29 @@ impl Renderer {
 
     /// Renders `view` of `scene` into `out` (resized on first use only).
     pub fn render(&mut self, scene: &Scene, view: &View, out: &mut RgbdFrame) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.render_avx2(scene, view, out) };
+                return;
+            }
+        }
+        self.render_impl(scene, view, out);
+    }
+
+    /// [`Renderer::render`] compiled for AVX2 (8 lanes where the baseline has 4).
+    /// AVX2 without FMA: every operation rounds as in the baseline build, so the frames
+    /// are the same bit for bit on every x86-64 CPU.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn render_avx2(&mut self, scene: &Scene, view: &View, out: &mut RgbdFrame) {
+        self.render_impl(scene, view, out)
+    }
+
+    /// The renderer; its passes are inlined into it (so into each target's build).
+    #[inline(always)]
+    fn render_impl(&mut self, scene: &Scene, view: &View, out: &mut RgbdFrame) {
         let (w, h) = (self.k.width as usize, self.k.height as usize);
         if out.width as usize != w
             || out.height as usize != h
@@ -590,7 +613,7 @@ impl Renderer {
 
     /// The floor's diffuse light and specular highlight on a coarse pixel grid: both
     /// vary slowly across the image, and per-pixel lamp sums would dominate the cost.
-    #[inline(never)]
+    #[inline(always)]
     fn light_grid(
         &mut self,
         scene: &Scene,
@@ -813,10 +836,10 @@ impl<'a> FloorShader<'a> {
 
     /// A whole row whose floor point is `p0 + u * dp` with footprint `fp`, in passes
     /// over plain slices: the arithmetic of [`FloorShader::shade`], reordered so that
-    /// all but the texel fetch and the paint vectorise. Not inlined, so that profiles
-    /// show the floor's share.
+    /// all but the texel fetch and the paint vectorise. Inlined into each target's
+    /// build of [`Renderer::render`].
     #[allow(clippy::too_many_arguments)]
-    #[inline(never)]
+    #[inline(always)]
     fn shade_row(
         &self,
         p0: [f32; 2],
@@ -1053,14 +1076,14 @@ struct RowNoise<'a> {
 
 /// Pass 3 of [`Renderer::render`], one row: colour noise, depth range, noise,
 /// dropouts, quantisation, from the row's linear colour and z-depth into the frame's
-/// bytes and metres. Not inlined, so that profiles show the sensor's share.
+/// bytes and metres. Inlined into each target's build of [`Renderer::render`].
 ///
 /// The row's Gaussian draws are two random windows of the shuffled table of standard
 /// normal quantiles, added element by element (over sqrt 2: unit variance): one pair
 /// of windows for the colour (three draws a pixel, in the row's R, G, B order), one
 /// for the depth. The draws are then contiguous, and every loop here vectorises. The
 /// dropouts are the row's Bernoulli trials drawn as geometric gaps between them.
-#[inline(never)]
+#[inline(always)]
 fn sensor_row(
     sensor: &SensorModel,
     noise: &RowNoise,
