@@ -234,6 +234,7 @@ impl VisualOdometry {
         self.has_prev = false;
         self.prev_is_kf = true;
         self.prev_from_kf = Pose3::identity();
+        self.kf_first_inliers = 0;
         self.integrator.reset();
         self.rng = Rng::derive(self.params.seed, 0x564F);
     }
@@ -366,16 +367,17 @@ impl VisualOdometry {
         match res {
             Ok(mut m) => {
                 let cur_from_kf = pose3(&m.r, &m.t);
-                self.tracked_kf = Some((cur_from_kf, m.inliers));
                 let rel = cur_from_kf.compose(&self.prev_from_kf.inverse());
                 m.r = rel.rotation().to_rotation_matrix().into_inner();
-                // A rotation-only fit says the camera did not translate since the
-                // keyframe was taken; it says nothing of the translation before.
-                m.t = if m.model == MotionModel::RotationOnly {
-                    Vector3::zeros()
+                if m.model == MotionModel::RotationOnly {
+                    // A rotation-only fit has no translation since the keyframe, not
+                    // even the part already integrated: the step turns only, and this
+                    // frame becomes the keyframe (`tracked_kf` stays None).
+                    m.t = Vector3::zeros();
                 } else {
-                    rel.translation()
-                };
+                    m.t = rel.translation();
+                    self.tracked_kf = Some((cur_from_kf, m.inliers));
+                }
                 (Ok(m), nm)
             }
             Err(_) => self.solve(Reference::Previous),
