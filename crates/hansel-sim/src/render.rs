@@ -1394,7 +1394,9 @@ fn specular(scene: &Scene, eye: [f32; 3], p: [f32; 3]) -> f32 {
     s
 }
 
-/// Base colour of a primitive's surface at `p` (normal `n`), with its material.
+/// Base colour of a primitive's surface at `p` (normal `n`), with its material. Per
+/// pixel of every primitive: inlined, and floors without libm (see [`fast_floor`]).
+#[inline(always)]
 fn surface_albedo(scene: &Scene, pr: &Prim, p: [f32; 3], n: [f32; 3], fp: f32) -> [f32; 3] {
     let [cx, cy, c, s] = pr.frame;
     let (lx, ly) = (p[0] - cx, p[1] - cy);
@@ -1425,15 +1427,15 @@ fn surface_albedo(scene: &Scene, pr: &Prim, p: [f32; 3], n: [f32; 3], fp: f32) -
         }
         Material::Shelving => {
             let level = 0.5;
-            let zf = p[2] / level - (p[2] / level).floor();
-            let along = tu / 1.0 - (tu / 1.0).floor();
+            let zf = p[2] / level - fast_floor(p[2] / level) as f32;
+            let along = tu / 1.0 - fast_floor(tu / 1.0) as f32;
             if zf < 0.08 {
                 [0.90, 0.47, 0.08] // beam
             } else if along < 0.06 || n[2] > 0.7 {
                 pr.rgb // upright, or the top
             } else {
-                let bay = (tu / 0.33).floor() as i64;
-                let shelf = (p[2] / level).floor() as i64;
+                let bay = fast_floor(tu / 0.33) as i64;
+                let shelf = fast_floor(p[2] / level) as i64;
                 let hsh = cell_hash(scene.texture_seed ^ 0x5E1F, bay, shelf);
                 let hb = (tu / 0.33 - bay as f32) < 0.05 || zf > 0.9;
                 if hb {
