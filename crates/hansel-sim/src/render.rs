@@ -175,6 +175,9 @@ fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// The nearest hit of a ray with a solid within `t_max`. Per pixel of the primitives
+/// that are not [`ConvexRow`]s: inlined into each target's build of the renderer.
+#[inline(always)]
 fn intersect(solid: &Solid, o: [f32; 3], d: [f32; 3], t_max: f32) -> Option<Hit> {
     match solid {
         Solid::Convex { planes } => {
