@@ -380,6 +380,12 @@ impl VisualOdometry {
                 }
                 (Ok(m), nm)
             }
+            // Too few corners in this frame fail against any reference.
+            Err(NoUpdateReason::TooFewFeatures)
+                if self.cur.desc.len() < self.params.min_features =>
+            {
+                (Err(NoUpdateReason::TooFewFeatures), nm)
+            }
             Err(_) => self.solve(Reference::Previous),
         }
     }
@@ -505,8 +511,9 @@ impl VisualOdometry {
         })
     }
 
-    /// hansel's RGB-D path: PnP on the previous depth; else rotation-only at low
-    /// parallax; else the five-point path with a scale-consistency check.
+    /// hansel's RGB-D path: PnP on the reference frame's depth; else rotation-only at
+    /// low parallax; else, where too few matches have depth for PnP, the five-point path
+    /// with a scale-consistency check.
     fn rgbd(&mut self) -> std::result::Result<Motion, NoUpdateReason> {
         let p = &self.params;
         self.pts3.clear();
@@ -566,6 +573,11 @@ impl VisualOdometry {
                     scale: None,
                 });
             }
+        }
+        // PnP had the depth and found no consistent motion: the matches are poor, and the
+        // five-point model, which is for matches without depth, has no better data.
+        if self.pts3.len() >= self.params.pnp_min_points {
+            return Err(NoUpdateReason::SolveFailed);
         }
         self.five_point(true)
     }
