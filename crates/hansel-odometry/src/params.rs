@@ -63,10 +63,6 @@ pub struct VoParams {
     pub ransac_threshold_px: f64,
     /// RANSAC iteration cap (OpenCV's default 1000).
     pub ransac_max_iters: usize,
-    /// The RGB-D method's five-point fallback runs where PnP failed, mostly on few
-    /// and poor matches (the factory hall's bare floor), where 1000 iterations find
-    /// nothing either; its own cap (hansel).
-    pub fallback_max_iters: usize,
     /// Refit the five-point model on its inliers (hansel; OpenCV does not).
     pub essential_refine: bool,
     /// Fewer pose inliers than this: no update (reference 5).
@@ -127,7 +123,6 @@ impl Default for VoParams {
             ransac_confidence: 0.999,
             ransac_threshold_px: 1.0,
             ransac_max_iters: 1000,
-            fallback_max_iters: 200,
             essential_refine: true,
             min_inliers: 5,
             min_scale_points: 5,
@@ -196,7 +191,7 @@ impl VoParams {
         if !(self.ransac_confidence > 0.0 && self.ransac_confidence < 1.0) {
             return bad("ransac_confidence must be in (0, 1)");
         }
-        if self.ransac_max_iters == 0 || self.pnp_max_iters == 0 || self.fallback_max_iters == 0 {
+        if self.ransac_max_iters == 0 || self.pnp_max_iters == 0 {
             return bad("iteration caps must be positive");
         }
         if !(pos(self.ransac_threshold_px)

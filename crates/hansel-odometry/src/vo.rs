@@ -441,13 +441,12 @@ impl VisualOdometry {
     /// with at least `min_inliers` inliers.
     fn essential_msac(
         &mut self,
-        max_iters: usize,
     ) -> std::result::Result<five_point::EssentialEstimate, NoUpdateReason> {
         let p = &self.params;
         let cfg = RansacConfig {
             threshold: p.ransac_threshold_px / self.focal(),
             confidence: p.ransac_confidence,
-            max_iters,
+            max_iters: p.ransac_max_iters,
             refine: p.essential_refine,
         };
         let est = five_point::estimate(
@@ -467,16 +466,9 @@ impl VisualOdometry {
 
     /// The paper's path: five-point MSAC, recoverPose, depth scale (Eq. "depth scale":
     /// s = median_i z_meas,i / z_tri,i over inliers with both depths positive).
-    /// As the RGB-D method's `fallback`, the ratios must also agree and the iterations are
-    /// capped at `fallback_max_iters`.
+    /// As the RGB-D method's `fallback`, the ratios must also agree.
     fn five_point(&mut self, fallback: bool) -> std::result::Result<Motion, NoUpdateReason> {
-        let p = &self.params;
-        let iters = if fallback {
-            p.fallback_max_iters
-        } else {
-            p.ransac_max_iters
-        };
-        let est = self.essential_msac(iters)?;
+        let est = self.essential_msac()?;
         self.scratch.clear();
         for i in 0..self.x1.len() {
             if !self.inlier[i] || self.z1[i] <= 0.0 {
@@ -512,8 +504,10 @@ impl VisualOdometry {
     }
 
     /// hansel's RGB-D path: PnP on the reference frame's depth; else rotation-only at
-    /// low parallax; else, where too few matches have depth for PnP, the five-point path
-    /// with a scale-consistency check.
+    /// low parallax; else the five-point path with a scale-consistency check (also
+    /// where PnP had the depth but failed: on the factory hall's bare floor it still
+    /// gives some of the spin's turn, and without it 4 more of 549 campaign episodes
+    /// spent their recovery budget).
     fn rgbd(&mut self) -> std::result::Result<Motion, NoUpdateReason> {
         let p = &self.params;
         self.pts3.clear();
@@ -574,11 +568,6 @@ impl VisualOdometry {
                 });
             }
         }
-        // PnP had the depth and found no consistent motion: the matches are poor, and the
-        // five-point model, which is for matches without depth, has no better data.
-        if self.pts3.len() >= self.params.pnp_min_points {
-            return Err(NoUpdateReason::SolveFailed);
-        }
         self.five_point(true)
     }
 
@@ -631,7 +620,7 @@ impl VisualOdometry {
         self.has_prev = true;
         let feats = [self.prev.desc.len(), self.cur.desc.len()];
         self.correspond(Reference::Previous)?;
-        let est = self.essential_msac(self.params.ransac_max_iters)?;
+        let est = self.essential_msac()?;
         Ok(TwoViewMotion {
             r: est.r,
             t: est.t,
