@@ -1455,7 +1455,8 @@ fn surface_albedo(scene: &Scene, pr: &Prim, p: [f32; 3], n: [f32; 3], fp: f32) -
     }
 }
 
-#[cfg(test)]
+// The AVX2 build exists on x86-64 only.
+#[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use std::sync::Arc;
 
@@ -1468,41 +1469,38 @@ mod tests {
     /// rounding everywhere), or results would depend on the CPU a campaign ran on.
     #[test]
     fn the_avx2_build_renders_the_baseline_frames_bit_for_bit() {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if !std::arch::is_x86_feature_detected!("avx2") {
-                println!("test skipped: this CPU has no AVX2");
-                return;
-            }
-            for (course, world) in [("triangle", "factory_hall"), ("arrows", "office")] {
-                let scene = Arc::new(builtin::scene(course, world).unwrap());
-                let mut sim =
-                    Simulation::new(scene.clone(), EpisodeConfig::new(9, FaultKind::None)).unwrap();
-                let mut r = Renderer::new(Intrinsics::paper());
-                let (mut a, mut b) = (RgbdFrame::default(), RgbdFrame::default());
-                for i in 0..40 {
-                    let cam = sim.camera_pose();
-                    let view = View {
-                        camera: &cam,
-                        stamp: sim.time(),
-                        show_line: true,
-                        gap_arc_m: None,
-                        dynamic: &[],
-                        sensor: &sim.config().sensor,
-                        noise_seed: 9,
-                    };
-                    r.render_impl(&scene, &view, &mut a);
-                    // SAFETY: the CPU supports AVX2 (checked above).
-                    unsafe { r.render_avx2(&scene, &view, &mut b) };
-                    assert_eq!(a.rgb, b.rgb, "{course}/{world} frame {i}: colour differs");
-                    let (za, zb): (Vec<u32>, Vec<u32>) = (
-                        a.depth_m.iter().map(|z| z.to_bits()).collect(),
-                        b.depth_m.iter().map(|z| z.to_bits()).collect(),
-                    );
-                    assert_eq!(za, zb, "{course}/{world} frame {i}: depth differs");
-                    // Drive a wide arc: floor, line, walls, shelving all come into view.
-                    sim.step(WheelCommand::new(0.2, 0.6));
-                }
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            println!("test skipped: this CPU has no AVX2");
+            return;
+        }
+        for (course, world) in [("triangle", "factory_hall"), ("arrows", "office")] {
+            let scene = Arc::new(builtin::scene(course, world).unwrap());
+            let mut sim =
+                Simulation::new(scene.clone(), EpisodeConfig::new(9, FaultKind::None)).unwrap();
+            let mut r = Renderer::new(Intrinsics::paper());
+            let (mut a, mut b) = (RgbdFrame::default(), RgbdFrame::default());
+            for i in 0..40 {
+                let cam = sim.camera_pose();
+                let view = View {
+                    camera: &cam,
+                    stamp: sim.time(),
+                    show_line: true,
+                    gap_arc_m: None,
+                    dynamic: &[],
+                    sensor: &sim.config().sensor,
+                    noise_seed: 9,
+                };
+                r.render_impl(&scene, &view, &mut a);
+                // SAFETY: the CPU supports AVX2 (checked above).
+                unsafe { r.render_avx2(&scene, &view, &mut b) };
+                assert_eq!(a.rgb, b.rgb, "{course}/{world} frame {i}: colour differs");
+                let (za, zb): (Vec<u32>, Vec<u32>) = (
+                    a.depth_m.iter().map(|z| z.to_bits()).collect(),
+                    b.depth_m.iter().map(|z| z.to_bits()).collect(),
+                );
+                assert_eq!(za, zb, "{course}/{world} frame {i}: depth differs");
+                // Drive a wide arc: floor, line, walls, shelving all come into view.
+                sim.step(WheelCommand::new(0.2, 0.6));
             }
         }
     }
