@@ -30,7 +30,7 @@ use std::sync::OnceLock;
 use hansel_core::rng::{splitmix64, Rng};
 use hansel_core::{Intrinsics, Pose3, RgbdFrame, Stamp, INVALID_DEPTH};
 
-use crate::scene::{Material, Prim, Scene, Solid, CONE_BAND};
+use crate::scene::{Lamp, Material, Prim, Scene, Solid, CONE_BAND};
 use crate::texture::{cell_hash, fast_floor, round_fi, Level};
 use crate::world::FloorMaterial;
 
@@ -117,6 +117,8 @@ pub struct Renderer {
     /// 0, 1, 2, ... as f32: the column of each pixel, for loops over plain slices.
     ufs: Vec<f32>,
     bufs: RowBufs,
+    /// One primitive's hits along a row (pass 2).
+    hits: PrimHits,
     /// The dropout's gap distribution, for the last sensor model's dropout rate.
     gaps: Option<DropoutGaps>,
 }
@@ -148,6 +150,51 @@ impl RowBufs {
         self.cov.resize(w, 0.0);
         self.light.resize(w, 0.0);
         self.spec.resize(w, 0.0);
+    }
+}
+
+/// A primitive's hits along one row, one plain array per quantity: pixel, point,
+/// normal, albedo and light so far.
+#[derive(Clone, Debug, Default)]
+struct PrimHits {
+    u: Vec<u32>,
+    p: [Vec<f32>; 3],
+    n: [Vec<f32>; 3],
+    albedo: Vec<[f32; 3]>,
+    light: Vec<f32>,
+}
+
+impl PrimHits {
+    fn clear(&mut self) {
+        self.u.clear();
+        self.p
+            .iter_mut()
+            .chain(self.n.iter_mut())
+            .for_each(Vec::clear);
+        self.albedo.clear();
+        self.light.clear();
+    }
+
+    #[inline(always)]
+    fn push(&mut self, u: usize, p: [f32; 3], n: [f32; 3], albedo: [f32; 3], light: f32) {
+        self.u.push(u as u32);
+        for i in 0..3 {
+            self.p[i].push(p[i]);
+            self.n[i].push(n[i]);
+        }
+        self.albedo.push(albedo);
+        self.light.push(light);
+    }
+
+    /// Adds `lamp`'s diffuse light ([`Lamp::diffuse`]'s arithmetic) to every hit.
+    #[inline(always)]
+    fn add_lamp(&mut self, lamp: &Lamp) {
+        let m = self.light.len();
+        let (px, py, pz) = (&self.p[0][..m], &self.p[1][..m], &self.p[2][..m]);
+        let (nx, ny, nz) = (&self.n[0][..m], &self.n[1][..m], &self.n[2][..m]);
+        for k in 0..m {
+            self.light[k] += lamp.diffuse([px[k], py[k], pz[k]], [nx[k], ny[k], nz[k]]);
+        }
     }
 }
 
@@ -366,6 +413,7 @@ impl Renderer {
             z_row: Vec::new(),
             ufs,
             bufs: RowBufs::default(),
+            hits: PrimHits::default(),
             gaps: None,
         }
     }
@@ -563,13 +611,18 @@ impl Renderer {
                 }
             }
 
-            // Pass 2, the primitives in front of the floor.
+            // Pass 2, the primitives in front of the floor: a primitive's hits along the
+            // row first, then their lamp light lamp by lamp over all of them (a loop
+            // over plain slices that vectorises; per pixel the sum runs in the same
+            // order as lamp after lamp at the pixel), then the colours.
             for &(u0, u1, idx) in &self.row {
                 let pr = prim(idx);
                 let convex = match &pr.solid {
                     Solid::Convex { planes } => ConvexRow::new(planes, o, base, du),
                     _ => None,
                 };
+                let hits = &mut self.hits;
+                hits.clear();
                 for u in u0 as usize..=u1 as usize {
                     let uf = u as f32;
                     let d = [
@@ -586,17 +639,22 @@ impl Renderer {
                         let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
                         let albedo = surface_albedo(scene, pr, p, hh.normal, t / fx / graze_sqrt);
                         let n = hh.normal;
-                        let mut light = scene.ambient + scene.sun * dot3(n, scene.sun_dir).max(0.0);
-                        for l in &scene.lamps {
-                            light += l.diffuse(p, n);
-                        }
+                        let light = scene.ambient + scene.sun * dot3(n, scene.sun_dir).max(0.0);
                         self.z_row[u] = t;
-                        self.rgb_row[3 * u..3 * u + 3].copy_from_slice(&[
-                            albedo[0] * light,
-                            albedo[1] * light,
-                            albedo[2] * light,
-                        ]);
+                        hits.push(u, p, n, albedo, light);
                     }
+                }
+                for l in &scene.lamps {
+                    hits.add_lamp(l);
+                }
+                for (k, &u) in hits.u.iter().enumerate() {
+                    let (a, light) = (hits.albedo[k], hits.light[k]);
+                    let u = u as usize;
+                    self.rgb_row[3 * u..3 * u + 3].copy_from_slice(&[
+                        a[0] * light,
+                        a[1] * light,
+                        a[2] * light,
+                    ]);
                 }
             }
 
