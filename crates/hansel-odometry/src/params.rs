@@ -270,4 +270,30 @@ mod tests {
         };
         assert!(p.validate().is_err());
     }
+
+    #[test]
+    fn tracking_defaults_per_method_and_keyframe_limits_are_checked() {
+        assert_eq!(VoParams::five_point().tracking, Tracking::FrameToFrame);
+        assert_eq!(VoParams::rgbd().tracking, Tracking::Keyframe);
+        let p: VoParams =
+            serde_json::from_str(r#"{"method":"rgbd","tracking":"frame_to_frame"}"#).unwrap();
+        assert_eq!(p.tracking, Tracking::FrameToFrame);
+        assert!(serde_json::from_str::<VoParams>(r#"{"tracking":"sometimes"}"#).is_err());
+        for bad in [
+            VoParams {
+                keyframe_min_inlier_fraction: 1.5,
+                ..VoParams::rgbd()
+            },
+            VoParams {
+                keyframe_max_translation_m: 0.0,
+                ..VoParams::rgbd()
+            },
+            VoParams {
+                keyframe_max_rotation_deg: 90.0,
+                ..VoParams::rgbd()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
 }
