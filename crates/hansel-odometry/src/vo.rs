@@ -350,14 +350,13 @@ impl VisualOdometry {
         if !had_prev {
             return (Err(NoUpdateReason::FirstFrame), 0);
         }
-        if self.params.tracking == Tracking::FrameToFrame || self.prev_is_kf {
-            let reference = if self.params.tracking == Tracking::FrameToFrame {
-                Reference::Previous
-            } else {
-                Reference::Keyframe
-            };
-            let (res, nm) = self.solve(reference);
-            if let (Ok(m), Reference::Keyframe) = (&res, reference) {
+        if self.params.tracking == Tracking::FrameToFrame {
+            return self.solve(Reference::Previous);
+        }
+        if self.prev_is_kf {
+            // The previous frame is the keyframe: the step is T_cur_kf itself.
+            let (res, nm) = self.solve(Reference::Keyframe);
+            if let Ok(m) = &res {
                 self.tracked_kf = Some((pose3(&m.r, &m.t), m.inliers));
             }
             return (res, nm);

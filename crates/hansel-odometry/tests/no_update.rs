@@ -5,10 +5,11 @@
 use std::sync::Arc;
 
 use hansel_core::{Intrinsics, Pose2, RgbdFrame, WheelCommand};
-use hansel_odometry::{
-    CameraMount, NoUpdateReason, StepOutcome, Tracking, VisualOdometry, VoParams,
-};
+use hansel_odometry::{CameraMount, NoUpdateReason, StepOutcome, VisualOdometry};
 use hansel_sim::{builtin, EpisodeConfig, FaultKind, Simulation};
+
+mod common;
+use common::variants;
 
 /// Frames of the office oval driven straight ahead at 0.2 m/s.
 fn office_frames(n: usize) -> Vec<RgbdFrame> {
@@ -24,21 +25,10 @@ fn office_frames(n: usize) -> Vec<RgbdFrame> {
         .collect()
 }
 
-fn variants() -> [VoParams; 3] {
-    [
-        VoParams::rgbd(),
-        VoParams {
-            tracking: Tracking::FrameToFrame,
-            ..VoParams::rgbd()
-        },
-        VoParams::five_point(),
-    ]
-}
-
 #[test]
 fn a_textureless_stretch_gives_flagged_no_updates_then_tracking_resumes() {
     let frames = office_frames(16);
-    for p in variants() {
+    for (name, p) in variants() {
         let mut vo =
             VisualOdometry::new(Intrinsics::paper(), CameraMount::default(), p.clone()).unwrap();
         for f in &frames[..6] {
@@ -55,7 +45,7 @@ fn a_textureless_stretch_gives_flagged_no_updates_then_tracking_resumes() {
                 s.outcome,
                 StepOutcome::NoUpdate(NoUpdateReason::TooFewFeatures),
                 "{:?}",
-                p.method
+                name
             );
             assert!(s.uncertainty.sigma_xy_m > sigma, "uncertainty must grow");
             sigma = s.uncertainty.sigma_xy_m;
@@ -68,12 +58,7 @@ fn a_textureless_stretch_gives_flagged_no_updates_then_tracking_resumes() {
         assert!(!first.is_update());
         for f in &frames[13..] {
             let s = vo.step(f).unwrap();
-            assert!(
-                s.is_update(),
-                "{:?} did not resume: {:?}",
-                p.method,
-                s.outcome
-            );
+            assert!(s.is_update(), "{:?} did not resume: {:?}", name, s.outcome);
             let d = s.relative.translation().norm();
             assert!(d < 0.03, "a wild step of {d} m");
         }
@@ -84,7 +69,7 @@ fn a_textureless_stretch_gives_flagged_no_updates_then_tracking_resumes() {
 fn unrelated_images_and_missing_depth_never_give_a_wild_pose() {
     let frames = office_frames(4);
     let mut rng = hansel_core::rng::Rng::new(5);
-    for p in variants() {
+    for (name, p) in variants() {
         let mut vo =
             VisualOdometry::new(Intrinsics::paper(), CameraMount::default(), p.clone()).unwrap();
         let mut last = Pose2::IDENTITY;
@@ -103,7 +88,7 @@ fn unrelated_images_and_missing_depth_never_give_a_wild_pose() {
             assert!(
                 jump <= p.max_step_translation_m + 0.06,
                 "{:?}: step {i} jumped {jump} m ({:?})",
-                p.method,
+                name,
                 s.outcome
             );
             last = s.robot;

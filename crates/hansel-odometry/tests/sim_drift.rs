@@ -11,22 +11,12 @@
 use std::sync::Arc;
 
 use hansel_core::{Intrinsics, Pose2, RgbdFrame, WheelCommand};
-use hansel_odometry::{CameraMount, Tracking, VisualOdometry, VoParams};
+use hansel_odometry::{CameraMount, VisualOdometry, VoParams};
 use hansel_sim::follower::PurePursuit;
 use hansel_sim::{builtin, EpisodeConfig, FaultKind, Simulation};
 
-/// The variants measured: name and parameters.
-fn variants() -> [(&'static str, VoParams); 3] {
-    let f2f = VoParams {
-        tracking: Tracking::FrameToFrame,
-        ..VoParams::rgbd()
-    };
-    [
-        ("rgbd keyframe", VoParams::rgbd()),
-        ("rgbd frame-to-frame", f2f),
-        ("five_point (paper)", VoParams::five_point()),
-    ]
-}
+mod common;
+use common::variants;
 
 fn vo(params: &VoParams) -> VisualOdometry {
     VisualOdometry::new(Intrinsics::paper(), CameraMount::default(), params.clone())
