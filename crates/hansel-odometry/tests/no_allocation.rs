@@ -4,10 +4,11 @@
 //! while armed.
 //!
 //! - The front end (grey, GFTT, ORB, matching) allocates nothing after a warm-up.
-//! - A whole step allocates only inside kornia-3d's minimal solvers, which return a
-//!   `Vec` of solutions per RANSAC sample (`solve_ap3p_multi`, `essential_5pt`): at
-//!   most a few allocations per RANSAC iteration, none per point. Measured and
-//!   bounded here, per method.
+//! - A whole five-point step allocates nothing (its minimal solver, `essential::
+//!   nister`, writes into a buffer on the stack).
+//! - A whole RGB-D step allocates only inside kornia-3d's P3P solver, which returns a
+//!   `Vec` of solutions per RANSAC sample (`solve_ap3p_multi`): at most a few
+//!   allocations per RANSAC iteration, none per point. Measured and bounded here.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -105,12 +106,15 @@ fn steady_state_steps_allocate_nothing_of_their_own() {
         });
         let steps = frames.len() - 1;
         let per_step = n as f64 / steps as f64;
-        println!(
-            "{:?}: {steps} steps, {updates} updates, {n} allocations ({per_step:.1} per step, all in kornia-3d's minimal solvers)",
-            vo.params().method
-        );
+        let method = vo.params().method;
+        println!("{method:?}: {steps} steps, {updates} updates, {n} allocations ({per_step:.1} per step)");
         assert_eq!(updates, steps);
-        // A few per RANSAC sample: the iteration counts here are tens, not hundreds.
-        assert!(per_step < 400.0, "{per_step} allocations per step");
+        match method {
+            hansel_odometry::VoMethod::FivePoint => assert_eq!(n, 0, "five-point steps allocated"),
+            // A few per P3P sample: the iteration counts here are tens, not hundreds.
+            hansel_odometry::VoMethod::Rgbd => {
+                assert!(per_step < 400.0, "{per_step} allocations per step")
+            }
+        }
     }
 }

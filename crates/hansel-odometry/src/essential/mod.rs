@@ -7,6 +7,7 @@
 //! camera coordinates to current ones, X2 = R X1 + t.
 
 pub mod five_point;
+pub mod nister;
 
 use hansel_core::nalgebra::{Matrix2, Matrix3, Vector2, Vector3, SVD};
 
