@@ -64,6 +64,12 @@ pub struct CourseFile {
     pub smooth: bool,
     #[serde(default = "default_radius")]
     pub corner_radius_m: f64,
+    /// Optional fillet radius per point, metres (see `docs/course-format.md`): with
+    /// `smooth = false`, 0 keeps that corner sharp and a positive radius rounds it;
+    /// with `smooth = true`, every entry must be positive and replaces
+    /// `corner_radius_m` at its corner. Absent: every corner as `smooth` says.
+    #[serde(default)]
+    pub corner_radii_m: Option<Vec<f64>>,
     #[serde(default = "default_width")]
     pub line_width_m: f64,
     #[serde(default = "default_rgb")]
@@ -310,6 +316,7 @@ impl Course {
                 format!("{radius} m: at most {} m", limits::MAX_CORNER_RADIUS_M),
             ));
         }
+        let radii = corner_radii(file, &spec)?;
         finite(file, "start_arc_m", spec.start_arc_m)?;
         if spec.obstacles.len() > limits::MAX_OBSTACLES {
             return Err(SimError::file(
@@ -323,10 +330,10 @@ impl Course {
             ));
         }
         let corners = spec.points.clone();
-        let raw = if spec.smooth {
-            fillet(&corners, radius)
-        } else {
-            corners.clone()
+        let raw = match &radii {
+            Some(r) => fillet_each(&corners, r),
+            None if spec.smooth => fillet(&corners, radius),
+            None => corners.clone(),
         };
         if raw.len() > limits::MAX_ROUNDED_POINTS {
             return Err(SimError::file(
@@ -461,12 +468,58 @@ impl Course {
     }
 }
 
+/// `corner_radii_m`, checked: one finite radius in [0, MAX_CORNER_RADIUS_M] per point,
+/// none 0 on a smooth course. `None` when the file has none.
+fn corner_radii(file: &str, spec: &CourseFile) -> Result<Option<Vec<f64>>, SimError> {
+    let Some(radii) = &spec.corner_radii_m else {
+        return Ok(None);
+    };
+    if radii.len() != spec.points.len() {
+        return Err(SimError::file(
+            file,
+            "corner_radii_m",
+            format!(
+                "{} radii for {} points: give one per point (0 keeps a corner sharp)",
+                radii.len(),
+                spec.points.len()
+            ),
+        ));
+    }
+    for (i, &r) in radii.iter().enumerate() {
+        let field = format!("corner_radii_m[{i}]");
+        finite(file, &field, r)?;
+        if !(0.0..=limits::MAX_CORNER_RADIUS_M).contains(&r) {
+            return Err(SimError::file(
+                file,
+                field,
+                format!("{r} m: must be in [0, {}]", limits::MAX_CORNER_RADIUS_M),
+            ));
+        }
+        if spec.smooth && r == 0.0 {
+            return Err(SimError::file(
+                file,
+                field,
+                "0 (sharp) on a course with smooth = true: set smooth = false to keep some corners sharp",
+            ));
+        }
+    }
+    Ok(Some(radii.clone()))
+}
+
 /// Rounds every corner of a closed polygon with a circular fillet of radius `r`,
 /// shrinking it where the neighbouring segments cannot hold its tangent length.
 fn fillet(pts: &[P2], r: f64) -> Vec<P2> {
+    fillet_each(pts, &vec![r; pts.len()])
+}
+
+/// Rounds corner `i` of a closed polygon with a circular fillet of radius `radii[i]`
+/// (0 keeps it sharp), shrinking it where the neighbouring segments cannot hold its
+/// tangent length (at most half of each).
+fn fillet_each(pts: &[P2], radii: &[f64]) -> Vec<P2> {
     let n = pts.len();
     let mut out = Vec::new();
     for i in 0..n {
+        let r = radii[i];
         let prev = pts[(i + n - 1) % n];
         let cur = pts[i];
         let next = pts[(i + 1) % n];
@@ -476,7 +529,7 @@ fn fillet(pts: &[P2], r: f64) -> Vec<P2> {
         let u_in = geometry::scale(d_in, 1.0 / l_in);
         let u_out = geometry::scale(d_out, 1.0 / l_out);
         let turn = geometry::cross(u_in, u_out).atan2(geometry::dot(u_in, u_out));
-        if turn.abs() < 1e-6 {
+        if turn.abs() < 1e-6 || r == 0.0 {
             out.push(cur);
             continue;
         }

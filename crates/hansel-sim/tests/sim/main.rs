@@ -1,5 +1,6 @@
 //! The integration tests of hansel-sim, in one binary (one link instead of one per file).
 
+mod corner_radii;
 mod episodes;
 mod files;
 mod hostile;
