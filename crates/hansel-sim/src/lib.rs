@@ -5,13 +5,15 @@
 //! [`builtin`]), a ray-casting RGB-D renderer ([`render`]) over a compiled [`Scene`],
 //! JetBot kinematics with motor lag, gain error and collisions ([`robot`]), the fault
 //! protocols ([`fault`]), ground truth at every step ([`truth`]) and an episode that
-//! ties them to a deterministic clock ([`sim::Simulation`]).
+//! ties them to a deterministic clock ([`sim::Simulation`]); random courses and
+//! worlds, reproducible from a seed ([`gen`]).
 
 pub mod builtin;
 pub mod course;
 pub mod error;
 pub mod fault;
 pub mod follower;
+pub mod gen;
 pub mod geometry;
 pub mod map;
 pub mod render;

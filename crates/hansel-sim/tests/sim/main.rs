@@ -3,6 +3,7 @@
 mod corner_radii;
 mod episodes;
 mod files;
+mod gen;
 mod hostile;
 mod render_truth;
 mod sensor_noise;
