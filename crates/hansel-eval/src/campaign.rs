@@ -22,6 +22,7 @@ use hansel_core::CONTROL_PERIOD;
 use hansel_sim::{builtin, Scene};
 use rayon::prelude::*;
 
+use crate::generalisation::PairSet;
 use crate::records::{
     episodes_jsonl, io_err, json_err, mm, read_episodes, write_atomic, EpisodeRecord, Manifest,
     Shard, EPISODES, MANIFEST, PATH_EVERY,
@@ -83,6 +84,7 @@ pub fn run_episode(
             .iter()
             .map(|c| mm(c.x, c.y))
             .collect(),
+        pair: None,
     })
 }
 
@@ -169,16 +171,33 @@ pub fn run_campaign(
         .filter(|j| cfg.shard.holds(j.index))
         .collect();
     let total = jobs.len();
-    let todo: Vec<EpisodeJob> = jobs
+    // A random campaign's pairs: those of this shard's episodes.
+    let n_pairs = spec.random.as_ref().map(|r| r.pairs.max(1));
+    let needed: BTreeSet<usize> = match n_pairs {
+        Some(n) => jobs.iter().map(|j| j.index % n).collect(),
+        None => BTreeSet::new(),
+    };
+    let mut todo: Vec<EpisodeJob> = jobs
         .into_iter()
         .filter(|j| !done.contains(&j.index))
         .collect();
+    if let Some(n) = n_pairs {
+        // Episodes of one pair next to each other, so that they share its scene (the
+        // order of running changes no record).
+        todo.sort_by_key(|j| (j.index % n, j.index));
+    }
     let scenes = scenes(spec)?;
     let rules = ScoringRules::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.threads)
         .build()
         .map_err(|e| EvalError::Invalid(format!("thread pool: {e}")))?;
+    let pairs = match &spec.random {
+        Some(r) => Some(pool.install(|| {
+            PairSet::prepare(r, &needed, out, cfg.resume, pool.current_num_threads() + 2)
+        })?),
+        None => None,
+    };
     let start = Instant::now();
     let cpu0 = process_cpu_s();
     let resumed = records.len();
@@ -190,7 +209,7 @@ pub fn run_campaign(
     let mut first_err: Option<EvalError> = None;
     let stop = AtomicBool::new(false);
     std::thread::scope(|s| {
-        let (todo, scenes, params, stop) = (&todo, &scenes, &params, &stop);
+        let (todo, scenes, params, stop, pairs) = (&todo, &scenes, &params, &stop, &pairs);
         s.spawn(move || {
             pool.install(|| {
                 todo.par_iter().for_each_with(tx, |tx, job| {
@@ -198,9 +217,18 @@ pub fn run_campaign(
                         return;
                     }
                     let key = (job.spec.course.clone(), job.spec.world.clone());
-                    let r = match scenes.get(&key) {
-                        Some(scene) => run_episode(scene.clone(), job, params, &rules),
-                        None => Err(EvalError::Invalid(format!("no scene for {key:?}"))),
+                    let r = match (pairs, n_pairs, scenes.get(&key)) {
+                        (Some(p), Some(n), _) => {
+                            let i = job.index % n;
+                            p.scene(i)
+                                .and_then(|scene| run_episode(scene, job, params, &rules))
+                                .map(|mut rec| {
+                                    rec.pair = p.get(i).map(|x| x.tag.clone());
+                                    rec
+                                })
+                        }
+                        (_, _, Some(scene)) => run_episode(scene.clone(), job, params, &rules),
+                        _ => Err(EvalError::Invalid(format!("no scene for {key:?}"))),
                     };
                     // A closed receiver means the campaign is stopping on an error.
                     let _ = tx.send(r);

@@ -5,11 +5,13 @@
 //! statistics of the paper's Table "results" ([`stats`]), fault-injection campaigns
 //! that run in parallel, resume after a kill and split into shards ([`campaign`], on
 //! the definitions of [`spec`] and the file formats of [`records`]), `results.json`
-//! ([`results`]) and the Markdown and HTML reports ([`report`]).
+//! ([`results`]) and the Markdown and HTML reports ([`report`]); random campaigns on
+//! generated course/world pairs, scored over all runs ([`generalisation`]).
 
 pub mod campaign;
 pub mod episode;
 pub mod error;
+pub mod generalisation;
 pub mod records;
 pub mod report;
 pub mod results;
@@ -24,4 +26,4 @@ pub use error::EvalError;
 pub use records::{EpisodeRecord, Manifest, Shard};
 pub use results::{Results, Summary};
 pub use scoring::{FailureCause, Mechanism, Outcome, Score, ScoredEpisode, Scorer, ScoringRules};
-pub use spec::{CampaignSpec, EpisodeJob};
+pub use spec::{CampaignSpec, EpisodeJob, RandomSpec};

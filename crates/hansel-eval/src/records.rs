@@ -70,6 +70,10 @@ pub struct EpisodeRecord {
     pub path_truth: Vec<[f64; 2]>,
     pub path_vo: Vec<[f64; 2]>,
     pub crumbs: Vec<[f64; 2]>,
+    /// The generated pair of a random campaign (its course and world are then files
+    /// under the campaign's `gen/`); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pair: Option<crate::generalisation::PairTag>,
 }
 
 /// Path sampling of the records: every 10 ticks (0.5 s).
@@ -92,6 +96,24 @@ impl EpisodeRecord {
             self.replay_seconds,
             self.index
         )
+    }
+
+    /// [`EpisodeRecord::replay_command`] for a campaign in `dir`: the generated files
+    /// of a random campaign's pair are named under `dir` (`DIR/gen/course-007.toml`).
+    pub fn replay_command_in(&self, dir: &Path) -> String {
+        if self.pair.is_none() {
+            return self.replay_command();
+        }
+        let at = |f: &str| dir.join(f).display().to_string();
+        EpisodeRecord {
+            course: at(&self.course),
+            world: at(&self.world),
+            path_truth: Vec::new(),
+            path_vo: Vec::new(),
+            crumbs: Vec::new(),
+            ..self.clone()
+        }
+        .replay_command()
     }
 }
 

@@ -368,6 +368,11 @@ pub fn write_report(
         html.push_str("</tr>");
     }
     html.push_str("</table>");
+    if let Some(g) = &results.generalisation {
+        let (m, h) = crate::generalisation::report_section(dir, g, records);
+        md.push_str(&m);
+        html.push_str(&h);
+    }
     // Figures per course.
     let _ = writeln!(md, "\n## Per course\n");
     html.push_str("<h2>Per course</h2>");
@@ -418,7 +423,7 @@ pub fn write_report(
             r.world,
             cause,
             r.score.decided_s,
-            r.replay_command()
+            r.replay_command_in(dir)
         );
         let _ = write!(
             html,
@@ -428,7 +433,7 @@ pub fn write_report(
             esc(&r.world),
             cause,
             r.score.decided_s,
-            esc(&r.replay_command())
+            esc(&r.replay_command_in(dir))
         );
     }
     html.push_str("</table>");

@@ -147,6 +147,10 @@ pub struct Results {
     pub threads: Option<usize>,
     /// Runs done by that invocation (fewer than `runs` after a resume).
     pub episodes_this_run: Option<usize>,
+    /// A random campaign's figures over all runs, per family, world kind and pair
+    /// (PROTOCOL.md section 7); absent for every other campaign.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generalisation: Option<crate::generalisation::Generalisation>,
 }
 
 pub const RESULTS: &str = "results.json";
@@ -182,6 +186,10 @@ impl Results {
             cpu_s: None,
             threads: None,
             episodes_this_run: None,
+            generalisation: spec
+                .random
+                .as_ref()
+                .map(|r| crate::generalisation::Generalisation::of(r, records)),
         }
     }
 

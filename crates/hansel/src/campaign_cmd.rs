@@ -97,6 +97,7 @@ pub fn campaign(a: CampaignArgs) -> Result<()> {
         } else {
             a.worlds
         },
+        random: None,
     };
     let shard = match &a.shard {
         Some(s) => Shard::parse(s)?,

@@ -26,6 +26,7 @@ fn record(index: usize) -> EpisodeRecord {
         path_truth: vec![[0.0, 0.1], [0.2, 0.3]],
         path_vo: vec![[0.0, 0.1]],
         crumbs: vec![],
+        pair: None,
     }
 }
 

@@ -3,4 +3,5 @@
 mod cameras;
 mod closed_loop;
 mod episodes_file;
+mod generalisation;
 mod scoring;
