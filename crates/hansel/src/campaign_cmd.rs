@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use hansel_eval::report::write_report;
-use hansel_eval::{rebuild, run_campaign, CampaignSpec, Progress, RunConfig, Shard};
+use hansel_eval::{rebuild, run_campaign, CampaignSpec, Progress, RandomSpec, RunConfig, Shard};
 use hansel_sim::FaultKind;
 
 pub struct CampaignArgs {
@@ -18,6 +18,10 @@ pub struct CampaignArgs {
     pub threads: usize,
     pub shard: Option<String>,
     pub resume: bool,
+    /// `--random N`, `--gen-seed S`, `--family F`.
+    pub random: Option<usize>,
+    pub gen_seed: Option<u64>,
+    pub family: Option<String>,
     pub out: PathBuf,
 }
 
@@ -82,22 +86,24 @@ pub fn campaign(a: CampaignArgs) -> Result<()> {
             )
         })?;
     let default = CampaignSpec::default();
+    let random = random_spec(&a)?;
+    let builtin_cells = random.is_none();
     let spec = CampaignSpec {
         protocol,
         profile: a.profile,
         episodes: a.episodes,
         seed: a.seed,
-        courses: if a.courses.is_empty() {
+        courses: if a.courses.is_empty() && builtin_cells {
             default.courses
         } else {
             a.courses
         },
-        worlds: if a.worlds.is_empty() {
+        worlds: if a.worlds.is_empty() && builtin_cells {
             default.worlds
         } else {
             a.worlds
         },
-        random: None,
+        random,
     };
     let shard = match &a.shard {
         Some(s) => Shard::parse(s)?,
@@ -120,11 +126,44 @@ pub fn campaign(a: CampaignArgs) -> Result<()> {
     Ok(())
 }
 
+/// `--random N --gen-seed S [--family F]`, checked.
+fn random_spec(a: &CampaignArgs) -> Result<Option<RandomSpec>> {
+    match (a.random, a.gen_seed, &a.family) {
+        (None, None, None) => Ok(None),
+        (None, _, _) => anyhow::bail!("--gen-seed and --family belong to --random N"),
+        (Some(_), None, _) => anyhow::bail!(
+            "--random needs --gen-seed S (the generator seed; choose one that development did not use)"
+        ),
+        (Some(pairs), Some(gen_seed), family) => {
+            if !a.courses.is_empty() || !a.worlds.is_empty() {
+                anyhow::bail!("--random draws its own courses and worlds: drop --courses and --worlds");
+            }
+            Ok(Some(RandomSpec {
+                pairs,
+                gen_seed,
+                family: family.clone().unwrap_or_else(|| "all".into()),
+            }))
+        }
+    }
+}
+
 fn summary(out: &std::path::Path, r: &hansel_eval::Results) {
     let o = &r.overall;
-    println!(
-        "{}",
+    let all_runs = r.generalisation.as_ref().map(|g| {
+        let a = &g.overall;
         serde_json::json!({
+            "runs": a.runs, "absorbed": a.absorbed, "counted": a.counted,
+            "successes": a.successes, "success_rate": a.success_rate, "wilson95": a.wilson95,
+            "never_reached": a.never_reached, "collisions": a.collisions,
+            "false_reacquisitions": a.false_reacquisitions,
+            "facing_back_successes": a.facing_back_successes,
+            "per_family": g.per_family.iter().map(|(k, v)| (k.clone(), serde_json::json!({
+                "runs": v.runs, "counted": v.counted, "successes": v.successes,
+                "success_rate": v.success_rate,
+            }))).collect::<serde_json::Map<_, _>>(),
+        })
+    });
+    let mut line = serde_json::json!({
             "out": out,
             "protocol": r.protocol, "profile": r.profile,
             "episodes": o.episodes, "successes": o.successes,
@@ -134,8 +173,11 @@ fn summary(out: &std::path::Path, r: &hansel_eval::Results) {
             "absorbed": o.absorbed, "failures": o.failures,
             "wall_s": r.wall_s, "cpu_s": r.cpu_s,
             "report": out.join("report.html"),
-        })
-    );
+    });
+    if let (Some(a), Some(m)) = (all_runs, line.as_object_mut()) {
+        m.insert("all_runs".into(), a);
+    }
+    println!("{line}");
 }
 
 /// `hansel report DIR` (rebuild in place) or `hansel report --merge DIR... --out OUT`.

@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod bench_cmd;
 mod campaign_cmd;
 mod detect_cmd;
+mod gen_cmd;
 mod plot;
 mod run_cmd;
 mod sim_cmd;
@@ -107,6 +108,17 @@ enum Cmd {
         /// Continue the campaign already in --out.
         #[arg(long)]
         resume: bool,
+        /// A random campaign on N generated course/world pairs (PROTOCOL.md section
+        /// 7), written to OUT/gen/; episode i runs on pair i mod N. Needs --gen-seed.
+        #[arg(long, value_name = "N")]
+        random: Option<usize>,
+        /// The generator seed of --random.
+        #[arg(long)]
+        gen_seed: Option<u64>,
+        /// With --random: all (families cycled over the pairs), smooth, polygon or
+        /// mixed.
+        #[arg(long)]
+        family: Option<String>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -119,6 +131,11 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Random courses and worlds, reproducible from a seed (PROTOCOL.md section 7):
+    /// `hansel gen course --seed S [--family F] --out FILE`, `hansel gen world --seed S
+    /// [--course FILE] --out FILE`.
+    #[command(subcommand)]
+    Gen(gen_cmd::GenCmd),
     /// Prints every parameter of a controller profile as TOML.
     Params {
         #[arg(long, default_value = "tuned")]
@@ -222,6 +239,7 @@ fn main() -> Result<()> {
         }),
         Cmd::Detect(a) => detect_cmd::detect(&a),
         Cmd::Params { profile } => run_cmd::params(&profile),
+        Cmd::Gen(c) => gen_cmd::run(c),
         Cmd::Campaign {
             protocol,
             profile,
@@ -232,6 +250,9 @@ fn main() -> Result<()> {
             threads,
             shard,
             resume,
+            random,
+            gen_seed,
+            family,
             out,
         } => campaign_cmd::campaign(campaign_cmd::CampaignArgs {
             protocol,
@@ -243,6 +264,9 @@ fn main() -> Result<()> {
             threads,
             shard,
             resume,
+            random,
+            gen_seed,
+            family,
             out,
         }),
         Cmd::Report { dirs, merge, out } => campaign_cmd::report(dirs, merge, out),

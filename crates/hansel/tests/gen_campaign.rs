@@ -1,0 +1,195 @@
+//! `hansel gen` and `hansel campaign --random` end to end, on a tiny random campaign
+//! (2 pairs, 2 episodes): the same `episodes.jsonl` and generated files with 1 or 2
+//! threads; a resume after a lost line ends with the same file; results.json carries
+//! the all-runs figures; the pair's files are what `hansel gen` writes from the seeds
+//! in the record; bad options are refused with a message.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use hansel_eval::records::read_episodes;
+use hansel_eval::Results;
+
+fn hansel() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hansel"))
+}
+
+fn args(out: &Path, threads: &str) -> Vec<String> {
+    [
+        "campaign",
+        "--random",
+        "2",
+        "--gen-seed",
+        "77",
+        "--episodes",
+        "2",
+        "--seed",
+        "5",
+        "--threads",
+        threads,
+        "--out",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain(std::iter::once(out.display().to_string()))
+    .collect()
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("hansel runs");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn refused(cmd: &mut Command, needle: &str) {
+    let out = cmd.output().expect("hansel runs");
+    assert!(!out.status.success(), "{cmd:?} was accepted");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(needle), "{cmd:?}: {err}");
+}
+
+fn read(p: PathBuf) -> String {
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn a_random_campaign_is_deterministic_resumes_and_scores_all_runs() {
+    let root = std::env::temp_dir().join(format!("hansel-gen-campaign-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (one, two) = (root.join("one"), root.join("two"));
+    run_ok(hansel().args(args(&one, "1")));
+    run_ok(hansel().args(args(&two, "2")));
+    let reference = read(one.join("episodes.jsonl"));
+    assert_eq!(reference.lines().count(), 2);
+    assert_eq!(read(two.join("episodes.jsonl")), reference);
+    for f in ["course-000", "world-000", "course-001", "world-001"] {
+        assert_eq!(
+            read(one.join(format!("gen/{f}.toml"))),
+            read(two.join(format!("gen/{f}.toml"))),
+            "{f}"
+        );
+    }
+
+    // The all-runs figures, per family and pair.
+    let r = Results::read(&one).unwrap();
+    let g = r.generalisation.as_ref().expect("a generalisation block");
+    assert_eq!((g.pairs, g.gen_seed), (2, 77));
+    assert_eq!(g.overall.runs, 2);
+    assert_eq!(
+        g.overall.counted,
+        g.overall.runs - g.overall.absorbed,
+        "{:?}",
+        g.overall
+    );
+    assert_eq!(
+        g.per_family.keys().collect::<Vec<_>>(),
+        ["polygon", "smooth"],
+        "pairs 0 and 1 are smooth and polygon"
+    );
+    assert_eq!(g.per_pair.len(), 2);
+    assert!(r.per_course.is_empty() && r.courses.is_empty());
+    let md = read(one.join("report.md"));
+    assert!(md.contains("Generalisation: all runs"), "{md}");
+
+    // Each record names its pair; `hansel gen` rewrites the pair's files from it, and
+    // the course file replays with `hansel run --course OUT/gen/...`.
+    let recs = read_episodes(&one.join("episodes.jsonl"), false).unwrap();
+    for rec in &recs {
+        let tag = rec.pair.as_ref().expect("a pair tag");
+        let course = root.join(format!("regen-course-{}.toml", tag.index));
+        let world = root.join(format!("regen-world-{}.toml", tag.index));
+        let seed = tag.seed.to_string();
+        run_ok(
+            hansel()
+                .args([
+                    "gen",
+                    "course",
+                    "--seed",
+                    &seed,
+                    "--family",
+                    tag.family.name(),
+                    "--out",
+                ])
+                .arg(&course),
+        );
+        assert_eq!(read(course.clone()), read(one.join(&rec.course)));
+        run_ok(
+            hansel()
+                .args(["gen", "world", "--seed", &seed, "--course"])
+                .arg(&course)
+                .arg("--out")
+                .arg(&world),
+        );
+        assert_eq!(read(world), read(one.join(&rec.world)));
+        let cmd = rec.replay_command_in(&one);
+        assert!(
+            cmd.contains(&format!("--course {}", one.join(&rec.course).display())),
+            "{cmd}"
+        );
+    }
+
+    // A lost last line, resumed: the same file.
+    let text = reference.clone();
+    let first = text.lines().next().unwrap();
+    std::fs::write(one.join("episodes.jsonl"), format!("{first}\n")).unwrap();
+    refused(hansel().args(args(&one, "2")), "--resume");
+    let mut resume = args(&one, "2");
+    resume.push("--resume".into());
+    run_ok(hansel().args(&resume));
+    assert_eq!(read(one.join("episodes.jsonl")), reference);
+    // A generated file that is not the generator's own is refused on resume.
+    std::fs::write(one.join("gen/world-001.toml"), "name = \"other\"\n").unwrap();
+    refused(
+        hansel().args(&resume),
+        "differs from what the generator draws",
+    );
+
+    // Bad options.
+    refused(
+        hansel()
+            .args(["campaign", "--random", "2", "--out"])
+            .arg(root.join("x")),
+        "--gen-seed",
+    );
+    refused(
+        hansel()
+            .args([
+                "campaign",
+                "--random",
+                "2",
+                "--gen-seed",
+                "1",
+                "--courses",
+                "oval",
+                "--out",
+            ])
+            .arg(root.join("x")),
+        "--courses",
+    );
+    refused(
+        hansel()
+            .args([
+                "campaign",
+                "--random",
+                "2",
+                "--gen-seed",
+                "1",
+                "--family",
+                "wavy",
+                "--out",
+            ])
+            .arg(root.join("x")),
+        "--family",
+    );
+    refused(
+        hansel()
+            .args(["gen", "course", "--seed", "1", "--family", "wavy", "--out"])
+            .arg(root.join("x.toml")),
+        "--family",
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
