@@ -808,6 +808,36 @@ fn header(seed: u64, family: CourseFamily, s: &CourseSummary) -> Vec<String> {
     ]
 }
 
+/// The default start (`start_arc_m`): where the line turns least from 0.15 m behind
+/// the robot to 0.7 m ahead (on a polygon, just past a corner on a long straight; on a
+/// smooth course, a gentle stretch), as an operator would put the robot down. Episodes
+/// draw their own starts; this one is where `hansel run --fault none` begins.
+fn gentle_start(course: &Course) -> f64 {
+    let pts = &course.line.points;
+    let n = pts.len();
+    let cum = &course.line.cum;
+    let per = course.perimeter_m();
+    let turn_abs: Vec<f64> = (0..n)
+        .map(|i| turn(pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]).abs())
+        .collect();
+    let steps = (per / 0.05).floor() as usize;
+    let mut best = (f64::INFINITY, 0.0);
+    for k in 0..steps {
+        let s = k as f64 * 0.05;
+        let total: f64 = (0..n)
+            .filter(|&i| {
+                let d = (cum[i] - s).rem_euclid(per);
+                d <= 0.7 || d >= per - 0.15
+            })
+            .map(|i| turn_abs[i])
+            .sum();
+        if total < best.0 - 1e-9 {
+            best = (total, s);
+        }
+    }
+    r4(best.1)
+}
+
 /// Draws the course of `family` for `seed`. The same arguments give the same file,
 /// byte for byte.
 pub fn generate_course(seed: u64, family: CourseFamily) -> Result<GeneratedCourse, SimError> {
@@ -824,6 +854,8 @@ pub fn generate_course(seed: u64, family: CourseFamily) -> Result<GeneratedCours
         let Some((min_radius_m, min_corner_deg)) = check_line(&course, family) else {
             continue;
         };
+        file.start_arc_m = gentle_start(&course);
+        let course = Course::from_spec(&file_name, file.clone())?;
         let Some((obstacles, line_coloured, inside)) = place_obstacles(&course, family, &mut rng)
         else {
             continue;

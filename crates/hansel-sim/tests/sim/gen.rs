@@ -437,6 +437,18 @@ fn check_course(family: CourseFamily, text: &str) -> Result<Stats, String> {
             len(sub(c, line[i])) < 0.45 && cross(sub(b, a), sub(c, a)).signum() == side
         });
     }
+    // The default start is on a gentle stretch: the line turns by less than a radian
+    // in the 0.5 m ahead.
+    let ahead: f64 = (0..n)
+        .filter(|&i| {
+            let d = (course.line.cum[i] - course.start_arc_m).rem_euclid(per);
+            d > 1e-9 && d <= 0.5
+        })
+        .map(|i| t[i].abs())
+        .sum();
+    if ahead > 1.0 {
+        return Err(format!("the start has a turn of {ahead:.2} rad ahead"));
+    }
     st.extent = [hi[0] - lo[0], hi[1] - lo[1]];
     Ok(st)
 }
@@ -491,9 +503,9 @@ fn a_few_draws_have_pinned_bytes() {
 }
 
 const PINNED: [(&str, u64, u64); 3] = [
-    ("smooth", 0x349a_d7ea_f357_f5f4, 0x4a7c_4234_9c5a_642b),
-    ("polygon", 0xa136_7388_e63c_aa8d, 0x3e12_e1b8_0e41_d694),
-    ("mixed", 0xeff7_bdb8_2f31_d057, 0x00ff_8d92_0e33_e70d),
+    ("smooth", 0xb421_7451_e546_8f5b, 0x4a7c_4234_9c5a_642b),
+    ("polygon", 0xdc41_83ca_0682_e143, 0x3e12_e1b8_0e41_d694),
+    ("mixed", 0x88d8_bf9d_f98f_22c9, 0x00ff_8d92_0e33_e70d),
 ];
 
 #[test]
