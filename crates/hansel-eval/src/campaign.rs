@@ -397,5 +397,8 @@ pub fn rebuild(
     manifest.write(out)?;
     write_atomic(&out.join(EPISODES), episodes_jsonl(&records)?.as_bytes())?;
     results.write(out)?;
+    if manifest.spec.random.is_some() {
+        crate::generalisation::copy_pair_files(dirs, out)?;
+    }
     Ok((manifest, results, records))
 }

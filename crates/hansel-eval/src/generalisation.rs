@@ -8,8 +8,8 @@
 //! the start) is a failure, `never_reached`. So the success rate is
 //! `successes / (runs - absorbed)`, and its Wilson interval is over that count.
 //! Collisions count everywhere: a collision before the outcome fails the run
-//! (`failures.collision`), and one in the 5 s follow-up after a success is counted in
-//! `collisions` too (the run stays a success).
+//! (`failures.collision`), and a run whose 5 s follow-up after a success touched
+//! something is counted in `collisions` too (the run stays a success).
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::fs;
@@ -140,6 +140,33 @@ impl PairSet {
     }
 }
 
+/// Copies the generated files of the campaign directories `dirs` (a random campaign's
+/// shards) into `out/gen/`, so that the merged campaign's replay commands find them.
+pub fn copy_pair_files(dirs: &[PathBuf], out: &Path) -> Result<(), EvalError> {
+    let dest = out.join("gen");
+    for d in dirs {
+        let src = d.join("gen");
+        let same = match (fs::canonicalize(&src), fs::canonicalize(&dest)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        };
+        if same || !src.is_dir() {
+            continue;
+        }
+        fs::create_dir_all(&dest).map_err(io_err(&dest))?;
+        for e in fs::read_dir(&src).map_err(io_err(&src))? {
+            let p = e.map_err(io_err(&src))?.path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                if let Some(name) = p.file_name() {
+                    let text = fs::read(&p).map_err(io_err(&p))?;
+                    write_atomic(&dest.join(name), &text)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Pair `index` of a random campaign: its course and world, drawn.
 pub fn draw_pair(spec: &RandomSpec, index: usize) -> Result<Pair, EvalError> {
     let (family, seed) = spec.pair(index)?;
@@ -177,8 +204,11 @@ pub struct AllRuns {
     pub never_reached: usize,
     /// Failures by cause: the four of section 5 and `never_reached`.
     pub failures: BTreeMap<String, usize>,
-    /// Every collision: failed runs by collision plus collisions after a success.
+    /// Runs in which the robot touched an obstacle or a wall at any time: failed by a
+    /// collision, or a success with a collision in its follow-up.
     pub collisions: usize,
+    /// Contact steps (50 ms each) in the follow-ups after successes, summed.
+    pub followup_collision_steps: usize,
     pub false_reacquisitions: usize,
     /// Successes confirmed facing back along the line.
     pub facing_back_successes: usize,
@@ -216,7 +246,8 @@ impl AllRuns {
                         Some(Mechanism::Nav) => a.mechanism.nav += 1,
                         _ => a.mechanism.spin += 1,
                     }
-                    a.collisions += sc.followup_collisions as usize;
+                    a.collisions += (sc.followup_collisions > 0) as usize;
+                    a.followup_collision_steps += sc.followup_collisions as usize;
                     let c = sc.confirmation.as_ref();
                     a.facing_back_successes += c.is_some_and(|c| c.reversed) as usize;
                     a.corner_confirmations += c.is_some_and(|c| c.by_view_only) as usize;
@@ -353,7 +384,7 @@ const GROUP_HEADER: [&str; 16] = [
     "false reacq.",
     "collision",
     "timeout",
-    "collisions (all)",
+    "runs with a collision",
     "facing back",
     "TTR median (s)",
     "TTR p90 (s)",

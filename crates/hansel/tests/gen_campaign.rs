@@ -132,6 +132,33 @@ fn a_random_campaign_is_deterministic_resumes_and_scores_all_runs() {
         );
     }
 
+    // Two shards merged: the same records, and the merged directory holds the pairs'
+    // files its replay commands name.
+    let (s0, s1, merged) = (root.join("s0"), root.join("s1"), root.join("merged"));
+    for (dir, shard) in [(&s0, "0/2"), (&s1, "1/2")] {
+        let mut a = args(dir, "1");
+        a.extend(["--shard".into(), shard.into()]);
+        run_ok(hansel().args(a));
+    }
+    assert!(s0.join("gen/course-000.toml").exists() && !s0.join("gen/course-001.toml").exists());
+    run_ok(
+        hansel()
+            .args(["report", "--merge"])
+            .arg(&s0)
+            .arg(&s1)
+            .arg("--out")
+            .arg(&merged),
+    );
+    assert_eq!(read(merged.join("episodes.jsonl")), reference);
+    assert_eq!(
+        Results::read(&merged).unwrap().without_timing(),
+        r.without_timing()
+    );
+    assert_eq!(
+        read(merged.join("gen/world-001.toml")),
+        read(one.join("gen/world-001.toml"))
+    );
+
     // A lost last line, resumed: the same file.
     let text = reference.clone();
     let first = text.lines().next().unwrap();

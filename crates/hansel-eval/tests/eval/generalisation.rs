@@ -72,7 +72,7 @@ fn all_runs_count_never_reached_as_failures_and_absorbed_apart() {
     ];
     rs[0].score.confirmation = Some(truth(true));
     rs[1].score.confirmation = Some(truth(false));
-    rs[1].score.followup_collisions = 1;
+    rs[1].score.followup_collisions = 3;
     rs[2].score.cause = Some(FailureCause::Collision);
     rs[5].score.cause = Some(FailureCause::FalseReacquisition);
     let a = AllRuns::of(&rs);
