@@ -1,7 +1,9 @@
 //! The integration tests of hansel-sim, in one binary (one link instead of one per file).
 
+mod corner_radii;
 mod episodes;
 mod files;
+mod gen;
 mod hostile;
 mod render_truth;
 mod sensor_noise;

@@ -4,17 +4,14 @@
 //! file as an uninterrupted run; `hansel report DIR` rebuilds the results from
 //! `episodes.jsonl` alone.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use crate::{hansel, read, run_ok};
+use std::path::Path;
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use hansel_eval::Results;
 
 const EPISODES: &str = "4";
-
-fn hansel() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hansel"))
-}
 
 fn campaign_args(out: &Path, threads: &str) -> Vec<String> {
     [
@@ -35,19 +32,6 @@ fn campaign_args(out: &Path, threads: &str) -> Vec<String> {
     .map(|s| s.to_string())
     .chain(std::iter::once(out.display().to_string()))
     .collect()
-}
-
-fn run_ok(cmd: &mut Command) {
-    let out = cmd.output().expect("hansel runs");
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn read(p: PathBuf) -> String {
-    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 /// Equal files, or a short message naming the first line and field that differ.

@@ -8,6 +8,7 @@
 //! (scripts/test.sh); without it they skip with a NOTICE, except under CI.
 
 use crate::common;
+use crate::{hansel, run_ok};
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -16,20 +17,6 @@ use std::time::{Duration, Instant};
 
 use hansel_core::tum::TumSequence;
 use serde_json::Value;
-
-fn hansel() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hansel"))
-}
-
-fn run_ok(cmd: &mut Command) -> String {
-    let out = cmd.output().expect("hansel runs");
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 /// The shared tick-sequence, or 60 simulated frames in `dir`.
 fn sequence(dir: &Path) -> PathBuf {
