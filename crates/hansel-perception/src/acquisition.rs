@@ -8,16 +8,27 @@
 //! 1. the saturated pixels (S >= s_min, V >= v_min, any hue);
 //! 2. the floor gate (nominal thresholds): a box or cone of any colour stands above the
 //!    floor plane and drops out here, as the paper intends for the line's own hue;
-//! 3. the median blur of Eq. mask, then 8-connected components of at least
-//!    `near_min_area_px`;
-//! 4. each blob's pixels on every 4th row are back-projected onto the floor and their
+//! 3. the hue histogram of what is left, and its modes (the most populated `delta_h`
+//!    bands, up to `MAX_MODES`): a floor that is itself saturated (a blue carpet) is
+//!    one mode and the line another, so the two are split by hue before their blobs
+//!    are, instead of merging into one blob that is neither long nor narrow. A mode
+//!    that holds more than `FLOOR_COVER` of the near half is the floor's and is passed
+//!    over: a line at most 8 cm wide covers about a quarter of the near half's floor
+//!    seen from the protocol's mount (0.31 m across at the bottom row, 0.52 m at the
+//!    middle one), a third when it crosses the view diagonally;
+//! 4. for each mode, the pixels within `delta_h` of it, the median blur of Eq. mask,
+//!    then 8-connected components of at least `near_min_area_px`;
+//! 5. each blob's pixels on every 4th row are back-projected onto the floor and their
 //!    spread measured (the principal axes of their second moments): a painted line is
 //!    long (at least `acquire_min_length_m` along its major axis) and narrow (at most
-//!    `acquire_max_width_m` across it), and the blob that is longest on the floor wins;
-//! 5. h* is the circular median hue of the winner's pixels.
+//!    `acquire_max_width_m` across it) and bounded by floor on both sides (at most half
+//!    of its row runs end at the image's left or right edge: a sliver of saturated
+//!    floor between the line and the frame's edge is long and narrow too, but the
+//!    frame cuts it), and the blob that is longest on the floor wins;
+//! 6. h* is the circular median hue of the winner's pixels.
 //!
 //! A stain, a coloured floor tile or a reflection is not long and narrow on the floor;
-//! a box's base is not on it. What the search cannot tell apart is a second painted line
+//! a box's base is not on it; the floor's own mode is one wide blob or many small ones. What the search cannot tell apart is a second painted line
 //! of another colour, which the robot would then follow: give the colour
 //! (`line_rgb`) where that can happen.
 
@@ -27,7 +38,7 @@ use crate::components::ConnectedComponents;
 use crate::error::Result;
 use crate::floor_model::FloorModel;
 use crate::hsv::rgb_to_hsv_pixel;
-use crate::hue_model::circular_median;
+use crate::hue_model::{circular_median, hue_distance};
 use crate::median_blur::MedianBlur;
 use crate::params::{PerceptionParams, TrackerMode};
 
@@ -41,6 +52,13 @@ pub struct Acquired {
     pub area_px: u32,
 }
 
+/// Hue modes tried per search: the floor, the line and two more (a second marking, a
+/// coloured tile pattern). Each costs one blur and labelling of the near half.
+pub const MAX_MODES: usize = 4;
+
+/// The share of the near half above which a hue mode is the floor's, not a line's.
+pub const FLOOR_COVER: f64 = 0.5;
+
 /// The search's buffers (the near half of a frame), sized at construction.
 #[derive(Clone, Debug)]
 pub struct LineSearch {
@@ -50,6 +68,7 @@ pub struct LineSearch {
     hue: Vec<u8>,
     sat: Vec<u8>,
     gated: Vec<u8>,
+    band: Vec<u8>,
     blurred: Vec<u8>,
     blur: MedianBlur,
     cc: ConnectedComponents,
@@ -68,6 +87,7 @@ impl LineSearch {
             hue: vec![0; n],
             sat: vec![0; n],
             gated: vec![0; n],
+            band: vec![0; n],
             blurred: vec![0; n],
             blur: MedianBlur::new(),
             cc: ConnectedComponents::new(),
@@ -110,52 +130,89 @@ impl LineSearch {
         {
             floor.gate_row(&frame.depth_m, row0 + r, gate, srow, grow);
         }
-        // 3. Blur and blobs.
-        self.blur.apply(
-            &self.gated,
-            &mut self.blurred,
-            w,
-            self.rows,
-            p.median_ksize as usize,
-        )?;
-        self.cc.label(&self.blurred, w, self.rows)?;
-        // 4. The longest narrow blob on the floor.
-        let mut best: Option<(Acquired, u32)> = None;
-        for s in self.cc.stats() {
-            if s.area_px < p.near_min_area_px {
-                continue;
-            }
-            let Some((length_m, width_m)) = self.floor_extent(s.label, k, mount) else {
-                continue;
-            };
-            if length_m < p.acquire_min_length_m || width_m > p.acquire_max_width_m {
-                continue;
-            }
-            if best.is_none_or(|(b, _)| length_m > b.length_m) {
-                let a = Acquired {
-                    hue: 0.0,
-                    length_m,
-                    width_m,
-                    area_px: s.area_px,
-                };
-                best = Some((a, s.label));
-            }
-        }
-        // 5. Its hue.
-        let Some((mut a, label)) = best else {
-            return Ok(None);
-        };
+        // 3. The hue modes of the gated pixels.
         let mut hist = [0u32; 180];
-        let hue = &self.hue;
-        self.cc.for_each_run(label, |y, x0, x1| {
-            for &h in &hue[y * w + x0..y * w + x1] {
+        for (&h, &g) in self.hue.iter().zip(&self.gated) {
+            if g != 0 {
                 hist[(h as usize).min(179)] += 1;
             }
+        }
+        let floor_px = (FLOOR_COVER * self.gated.len() as f64) as u32;
+        let modes = hue_modes(&hist, p.delta_h, p.near_min_area_px);
+        // 4.-5. Per mode, the longest narrow blob on the floor; the longest of all wins.
+        let mut best: Option<Acquired> = None;
+        for (mode, px) in modes.into_iter().flatten() {
+            if px > floor_px {
+                continue;
+            }
+            for ((b, &h), &g) in self.band.iter_mut().zip(&self.hue).zip(&self.gated) {
+                *b = if g != 0 && hue_distance(h as f32, mode) <= p.delta_h {
+                    255
+                } else {
+                    0
+                };
+            }
+            self.blur.apply(
+                &self.band,
+                &mut self.blurred,
+                w,
+                self.rows,
+                p.median_ksize as usize,
+            )?;
+            self.cc.label(&self.blurred, w, self.rows)?;
+            let mut winner: Option<(f64, f64, u32, u32)> = None;
+            for s in self.cc.stats() {
+                if s.area_px < p.near_min_area_px {
+                    continue;
+                }
+                let Some((length_m, width_m)) = self.floor_extent(s.label, k, mount) else {
+                    continue;
+                };
+                if length_m < p.acquire_min_length_m
+                    || width_m > p.acquire_max_width_m
+                    || self.cut_by_frame(s.label)
+                {
+                    continue;
+                }
+                if winner.is_none_or(|(l, ..)| length_m > l) {
+                    winner = Some((length_m, width_m, s.area_px, s.label));
+                }
+            }
+            let Some((length_m, width_m, area_px, label)) = winner else {
+                continue;
+            };
+            if best.is_some_and(|b| b.length_m >= length_m) {
+                continue;
+            }
+            // 6. Its hue.
+            let mut blob_hist = [0u32; 180];
+            let hue = &self.hue;
+            self.cc.for_each_run(label, |y, x0, x1| {
+                for &h in &hue[y * w + x0..y * w + x1] {
+                    blob_hist[(h as usize).min(179)] += 1;
+                }
+            });
+            if let Some(hue) = circular_median(&blob_hist) {
+                best = Some(Acquired {
+                    hue,
+                    length_m,
+                    width_m,
+                    area_px,
+                });
+            }
+        }
+        Ok(best)
+    }
+
+    /// Whether more than half of blob `label`'s row runs end at the left or right edge.
+    fn cut_by_frame(&self, label: u32) -> bool {
+        let (mut runs, mut cut) = (0u32, 0u32);
+        let w = self.width;
+        self.cc.for_each_run(label, |_, x0, x1| {
+            runs += 1;
+            cut += (x0 == 0 || x1 >= w) as u32;
         });
-        Ok(circular_median(&hist).map(|h| {
-            a.hue = h;
-            a
-        }))
+        2 * cut > runs
     }
 
     /// The extent of blob `label` on the floor: the spread of its pixels (every 4th row,
@@ -191,4 +248,30 @@ impl LineSearch {
         let (l1, l2) = (0.5 * (tr + disc), (0.5 * (tr - disc)).max(0.0));
         Some(((12.0 * l1).sqrt(), (12.0 * l2).sqrt()))
     }
+}
+
+/// Up to `MAX_MODES` hue modes of `hist` (180 bins, OpenCV units), most populated first:
+/// the `delta_h` band (circular) holding the most pixels gives the first mode (its mean
+/// hue) and its pixel count, its pixels are taken out, and so on, as long as a band holds
+/// `min_px`.
+pub fn hue_modes(hist: &[u32; 180], delta_h: f32, min_px: u32) -> [Option<(f32, u32)>; MAX_MODES] {
+    let r = delta_h.floor() as i32;
+    let mut left = *hist;
+    let bin = |c: usize, d: i32| (c as i32 + d).rem_euclid(180) as usize;
+    let mut modes = [None; MAX_MODES];
+    for mode in modes.iter_mut() {
+        let band = |c: usize| -> u32 { (-r..=r).map(|d| left[bin(c, d)]).sum() };
+        let c = (0..180usize).max_by_key(|&c| (band(c), std::cmp::Reverse(c)));
+        let Some(c) = c.filter(|&c| band(c) >= min_px.max(1)) else {
+            break;
+        };
+        // The band's mean hue (offsets from its centre), so that a flat top is read at
+        // its middle.
+        let n = band(c);
+        let moment: f64 = (-r..=r).map(|d| d as f64 * left[bin(c, d)] as f64).sum();
+        let mean = (c as f64 + moment / n as f64).round() as f32;
+        *mode = Some((mean.rem_euclid(180.0), n));
+        (-r..=r).for_each(|d| left[bin(c, d)] = 0);
+    }
+    modes
 }

@@ -60,6 +60,12 @@ pub fn circular_median(hist: &[u32; 180]) -> Option<f32> {
     Some((0.5 * (a? + b?)).rem_euclid(180.0))
 }
 
+/// The distance of two hues around the circle (OpenCV units, at most 90).
+pub fn hue_distance(a: f32, b: f32) -> f32 {
+    let d = (a - b).rem_euclid(180.0);
+    d.min(180.0 - d)
+}
+
 /// `h` moved towards `target` by `alpha` of their shortest hue difference (Eq. ema read
 /// on the hue circle).
 pub fn circular_ema(h: f32, target: f32, alpha: f32) -> f32 {

@@ -6,8 +6,9 @@
 use std::sync::Arc;
 
 use hansel_core::{CameraMount, Intrinsics, Pose2, RgbdFrame};
+use hansel_perception::acquisition::hue_modes;
 use hansel_perception::hsv::rgb_to_hsv_pixel;
-use hansel_perception::hue_model::{circular_ema, circular_median};
+use hansel_perception::hue_model::{circular_ema, circular_median, hue_distance};
 use hansel_perception::{HueSeed, ObstacleReport, Perception, PerceptionParams, TrackerMode};
 use hansel_sim::{builtin, Course, EpisodeConfig, FaultKind, Scene, Simulation};
 
@@ -48,8 +49,37 @@ rgb = [210, 30, 40]
 "#;
 
 fn frames(pose: Pose2) -> Vec<RgbdFrame> {
-    let course = Course::from_toml("red.toml", COURSE).unwrap();
-    let scene = Arc::new(Scene::new(course, builtin::world("office").unwrap()).unwrap());
+    frames_on(pose, None, None)
+}
+
+/// A floor of another colour: its rgb, texture contrast and texture seed.
+type Floor = ([u8; 3], f64, u64);
+
+/// Six frames at `pose`, on the office floor or on `floor`, of the course with its line
+/// of colour `line` (rgb, width; the red 4 cm line when `None`).
+fn frames_on(pose: Pose2, floor: Option<Floor>, line: Option<([u8; 3], f64)>) -> Vec<RgbdFrame> {
+    let text = match line {
+        Some(([r, g, b], w)) => COURSE
+            .replace(
+                "line_rgb = [210, 30, 40]",
+                &format!("line_rgb = [{r}, {g}, {b}]"),
+            )
+            .replace("line_width_m = 0.04", &format!("line_width_m = {w}")),
+        None => COURSE.to_string(),
+    };
+    let course = Course::from_toml("red.toml", &text).unwrap();
+    let mut world = builtin::world("office").unwrap();
+    if let Some((rgb, contrast, seed)) = floor {
+        world.spec.floor.rgb = rgb;
+        world.spec.floor.texture_contrast = contrast;
+        world.spec.texture_seed = seed;
+    }
+    frames_in(Scene::new(course, world).unwrap(), pose)
+}
+
+/// Six frames of `scene` at `pose`, the robot standing.
+fn frames_in(scene: Scene, pose: Pose2) -> Vec<RgbdFrame> {
+    let scene = Arc::new(scene);
     let mut cfg = EpisodeConfig::new(1, FaultKind::None);
     cfg.start = Some(pose);
     let mut sim = Simulation::new(scene, cfg).unwrap();
@@ -81,11 +111,75 @@ fn learned(seed: HueSeed, fs: &[RgbdFrame]) -> Option<f32> {
 #[test]
 fn the_line_search_learns_a_red_line_off_centre_past_two_boxes() {
     let red = rgb_to_hsv_pixel(210, 30, 40)[0] as f32;
-    let off_by = |h: f32| ((h - red + 90.0).rem_euclid(180.0) - 90.0).abs();
     // Beside the line, turned towards it: the line crosses the view from the left, the
     // boxes stand ahead; nothing saturated in the bottom-centre seed region.
     let fs = frames(Pose2::new(0.5, 0.12, -15f64.to_radians()));
     assert_eq!(learned(HueSeed::BottomCentre, &fs), None);
     let h = learned(HueSeed::LineBlob, &fs).expect("the line search found no line");
-    assert!(off_by(h) < 4.0, "h* {h}, the line's hue {red}");
+    assert!(hue_distance(h, red) < 4.0, "h* {h}, the line's hue {red}");
+}
+
+#[test]
+fn hue_modes_are_the_fullest_bands_apart() {
+    let mut h = [0u32; 180];
+    h[115..=125].iter_mut().for_each(|c| *c = 1000); // a blue floor
+    h[12..=16].iter_mut().for_each(|c| *c = 300); // an orange line
+    h[158] = 40; // magenta speckle
+    h[162] = 40;
+    let m = hue_modes(&h, 10.0, 50);
+    assert_eq!(m[0], Some((120.0, 11_000)));
+    let near = |i: usize, hue: f32, px: u32| {
+        m[i].is_some_and(|(x, n)| hue_distance(x, hue) <= 2.0 && n == px)
+    };
+    assert!(near(1, 14.0, 1500) && near(2, 160.0, 80), "{m:?}");
+    assert_eq!(m[3], None);
+    assert_eq!(hue_modes(&[0; 180], 10.0, 1), [None; 4]);
+    assert_eq!(hue_distance(178.0, 2.0), 4.0);
+}
+
+#[test]
+fn the_line_search_splits_a_saturated_floor_from_the_line_by_hue() {
+    // Floors whose saturation passes s_min everywhere: without the hue modes floor and
+    // line are one blob, neither long nor narrow. A blue carpet, and a dark magenta one
+    // with deep texture (the pieces of floor between its dark spots are long and narrow
+    // too: only the floor mode's share of the view tells them from a line).
+    let cases = [
+        (([118, 122, 193], 0.7, 1), ([210, 30, 40], 0.04)),
+        (([91, 45, 87], 0.779, 140553830), ([150, 201, 48], 0.073)),
+    ];
+    for (floor, line) in cases {
+        let hue = rgb_to_hsv_pixel(line.0[0], line.0[1], line.0[2])[0] as f32;
+        let [_, s, _] = rgb_to_hsv_pixel(floor.0[0], floor.0[1], floor.0[2]);
+        assert!(s >= PerceptionParams::default().s_min, "{floor:?}: S {s}");
+        for pose in [
+            Pose2::new(0.5, 0.0, 0.0),
+            Pose2::new(0.5, 0.12, -15f64.to_radians()),
+        ] {
+            let fs = frames_on(pose, Some(floor), Some(line));
+            let h = learned(HueSeed::LineBlob, &fs).expect("the line search found no line");
+            assert!(
+                hue_distance(h, hue) < 4.0,
+                "{floor:?} {pose:?}: h* {h}, line {hue}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_line_search_passes_over_a_saturated_floor_of_long_narrow_pieces() {
+    // A generated pair where the floor mode's pieces won the search before the floor
+    // cover rule (random campaign 1001, pair 45): a dark magenta carpet of deep texture
+    // and a wide yellow-green line, the robot at the course's start.
+    let seed = 1446545771916458;
+    let c = hansel_sim::gen::course::generate_course(seed, hansel_sim::gen::CourseFamily::Smooth)
+        .unwrap();
+    let w = hansel_sim::gen::world::generate_world(seed, &c.course).unwrap();
+    let [r, g, b] = c.file.line_rgb;
+    let hue = rgb_to_hsv_pixel(r, g, b)[0] as f32;
+    let fs = frames_in(
+        w.scene(&c.course).unwrap(),
+        Pose2::new(0.9083, -1.3181, 3.0258),
+    );
+    let h = learned(HueSeed::LineBlob, &fs).expect("the line search found no line");
+    assert!(hue_distance(h, hue) < 6.0, "h* {h}, the line's hue {hue}");
 }
