@@ -12,10 +12,11 @@
 //!    bands, up to `MAX_MODES`): a floor that is itself saturated (a blue carpet) is
 //!    one mode and the line another, so the two are split by hue before their blobs
 //!    are, instead of merging into one blob that is neither long nor narrow. A mode
-//!    that holds more than `FLOOR_COVER` of the near half is the floor's and is passed
-//!    over: a line at most 8 cm wide covers about a quarter of the near half's floor
-//!    seen from the protocol's mount (0.31 m across at the bottom row, 0.52 m at the
-//!    middle one), a third when it crosses the view diagonally;
+//!    that holds more than `FLOOR_COVER` of the floor seen in the near half (its
+//!    floor-gated pixels, saturated or not) is the floor's and is passed over: a line
+//!    at most 8 cm wide covers about a quarter of the near half's floor seen from the
+//!    protocol's mount (0.31 m across at the bottom row, 0.52 m at the middle one), a
+//!    third when it crosses the view diagonally;
 //! 4. for each mode, the pixels within `delta_h` of it, the median blur of Eq. mask,
 //!    then 8-connected components of at least `near_min_area_px`;
 //! 5. each blob's pixels on every 4th row are back-projected onto the floor and their
@@ -56,7 +57,8 @@ pub struct Acquired {
 /// coloured tile pattern). Each costs one blur and labelling of the near half.
 pub const MAX_MODES: usize = 4;
 
-/// The share of the near half above which a hue mode is the floor's, not a line's.
+/// The share of the floor seen in the near half (floor-gated pixels of any colour) above
+/// which a hue mode is the floor's, not a line's.
 pub const FLOOR_COVER: f64 = 0.5;
 
 /// The search's buffers (the near half of a frame), sized at construction.
@@ -120,16 +122,25 @@ impl LineSearch {
                 0
             };
         }
-        // 2. The floor gate.
+        // 2. The floor gate, and the floor's pixels whatever their colour (the floor
+        // cover rule's whole: `band` is all set, `blurred` takes the gated copy).
         let gate = p.floor_gate_for(TrackerMode::Normal);
-        for (r, (srow, grow)) in self
+        self.band.fill(255);
+        for (r, ((srow, grow), (brow, frow))) in self
             .sat
             .chunks_exact(w)
             .zip(self.gated.chunks_exact_mut(w))
+            .zip(
+                self.band
+                    .chunks_exact(w)
+                    .zip(self.blurred.chunks_exact_mut(w)),
+            )
             .enumerate()
         {
             floor.gate_row(&frame.depth_m, row0 + r, gate, srow, grow);
+            floor.gate_row(&frame.depth_m, row0 + r, gate, brow, frow);
         }
+        let floor_seen = self.blurred.iter().filter(|&&b| b != 0).count();
         // 3. The hue modes of the gated pixels.
         let mut hist = [0u32; 180];
         for (&h, &g) in self.hue.iter().zip(&self.gated) {
@@ -137,7 +148,7 @@ impl LineSearch {
                 hist[(h as usize).min(179)] += 1;
             }
         }
-        let floor_px = (FLOOR_COVER * self.gated.len() as f64) as u32;
+        let floor_px = (FLOOR_COVER * floor_seen as f64) as u32;
         let modes = hue_modes(&hist, p.delta_h, p.near_min_area_px);
         // 4.-5. Per mode, the longest narrow blob on the floor; the longest of all wins.
         let mut best: Option<Acquired> = None;

@@ -167,19 +167,27 @@ fn the_line_search_splits_a_saturated_floor_from_the_line_by_hue() {
 
 #[test]
 fn the_line_search_passes_over_a_saturated_floor_of_long_narrow_pieces() {
-    // A generated pair where the floor mode's pieces won the search before the floor
-    // cover rule (random campaign 1001, pair 45): a dark magenta carpet of deep texture
-    // and a wide yellow-green line, the robot at the course's start.
-    let seed = 1446545771916458;
-    let c = hansel_sim::gen::course::generate_course(seed, hansel_sim::gen::CourseFamily::Smooth)
-        .unwrap();
-    let w = hansel_sim::gen::world::generate_world(seed, &c.course).unwrap();
-    let [r, g, b] = c.file.line_rgb;
-    let hue = rgb_to_hsv_pixel(r, g, b)[0] as f32;
-    let fs = frames_in(
-        w.scene(&c.course).unwrap(),
-        Pose2::new(0.9083, -1.3181, 3.0258),
-    );
-    let h = learned(HueSeed::LineBlob, &fs).expect("the line search found no line");
-    assert!(hue_distance(h, hue) < 6.0, "h* {h}, the line's hue {hue}");
+    // Generated pairs where the floor mode won the search before the floor cover rule
+    // (random campaign 1001). Pair 45: a dark magenta carpet of deep texture, whose
+    // pieces are long and narrow, and a wide yellow-green line, straight ahead at the
+    // start: found. Pair 21: a bright magenta concrete floor, half of it not yet gated
+    // in on the first frames, and the line curving out of view at the start: nothing
+    // line-like in view of a robot standing there (in the closed loop the acquisition
+    // turn brings it in), but never the floor.
+    let cases = [
+        (1446545771916458, Pose2::new(0.9083, -1.3181, 3.0258), true),
+        (8696562099777518, Pose2::new(0.9032, 0.5262, 1.7030), false),
+    ];
+    for (seed, pose, in_view) in cases {
+        let family = hansel_sim::gen::CourseFamily::Smooth;
+        let c = hansel_sim::gen::course::generate_course(seed, family).unwrap();
+        let w = hansel_sim::gen::world::generate_world(seed, &c.course).unwrap();
+        let [r, g, b] = c.file.line_rgb;
+        let hue = rgb_to_hsv_pixel(r, g, b)[0] as f32;
+        let fs = frames_in(w.scene(&c.course).unwrap(), pose);
+        match learned(HueSeed::LineBlob, &fs) {
+            Some(h) => assert!(hue_distance(h, hue) < 6.0, "{seed}: h* {h}, line {hue}"),
+            None => assert!(!in_view, "{seed}: the line search found no line"),
+        }
+    }
 }
