@@ -140,6 +140,8 @@ pub enum Phase {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Avoid {
     pivot_since: Option<Stamp>,
+    /// The side chosen at the start (`hold_side`): turn left.
+    left: Option<bool>,
     /// Since when the clearance has been above the resume distance.
     clear_since: Option<Stamp>,
 }
@@ -311,6 +313,7 @@ impl DecisionLayer {
                 let d = d.filter(|d| *d <= a.d_warn_m)?;
                 self.avoid = Some(Avoid {
                     pivot_since: None,
+                    left: None,
                     clear_since: None,
                 });
                 events.push(Event::AvoidStarted {
@@ -346,9 +349,15 @@ impl DecisionLayer {
         }
         let mut st = self.avoid.unwrap_or(Avoid {
             pivot_since: None,
+            left: None,
             clear_since: None,
         });
-        let turn_left = !matches!(cues.gap_side, Some(Side::Right));
+        let gap_left = !matches!(cues.gap_side, Some(Side::Right));
+        let turn_left = if a.hold_side {
+            *st.left.get_or_insert(gap_left)
+        } else {
+            gap_left
+        };
         let near = d.is_some_and(|d| d <= a.d_near_m);
         let cooling = self.pivot_cooldown_until.is_some_and(|t| now < t);
         match st.pivot_since {

@@ -165,6 +165,11 @@ pub struct AvoidanceParams {
     /// Avoidance ends once the clearance has stayed above `resume_clearance_m` this
     /// long (unstated: 0.3 s): a detection that flickers for a frame must not toggle it.
     pub release_s: f64,
+    /// Keep the side chosen when avoidance starts (toward the larger gap then) until it
+    /// ends (false: the paper's reading, the larger gap of every frame). Pivoting turns
+    /// the gaps round with it: beside a box the larger gap flipped side every 0.15 s and
+    /// the robot pivoted back and forth in place until the pivot's timeout.
+    pub hold_side: bool,
 }
 
 impl Default for AvoidanceParams {
@@ -182,6 +187,7 @@ impl Default for AvoidanceParams {
             path_along_line: false,
             pivot_cooldown_s: 1.0,
             release_s: 0.3,
+            hold_side: false,
         }
     }
 }

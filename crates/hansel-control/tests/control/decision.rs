@@ -957,6 +957,39 @@ fn a_near_threat_pivots_for_at_most_pivot_max() {
     }
 }
 
+/// `hold_side`: the side chosen at the start holds while the gaps turn round with the
+/// pivot; without it (the paper's reading) the pivot follows the larger gap of every
+/// frame, back and forth.
+#[test]
+fn with_hold_side_the_pivot_keeps_the_side_it_started_toward() {
+    for hold in [false, true] {
+        let mut p = profile("paper");
+        p.avoidance.hold_side = hold;
+        let mut s = Script::new(p);
+        let a = s.p().avoidance.clone();
+        s.run(20, line(0.0));
+        s.threat = Some(a.d_near_m - 0.25);
+        let mut rates = Vec::new();
+        for k in 0..ticks(a.pivot_min_s) {
+            s.gap = Some(if (k / 3) % 2 == 0 {
+                Side::Right
+            } else {
+                Side::Left
+            });
+            let t = s.tick(line(0.0));
+            assert_eq!(t.behaviour(), Behaviour::AvoidPivot, "{t:?}");
+            rates.push(spin_rate(t.command()).signum());
+        }
+        let flips = rates.windows(2).filter(|w| w[0] != w[1]).count();
+        if hold {
+            assert_eq!(flips, 0, "{rates:?}");
+            assert!(rates[0] < 0.0, "toward the right gap first");
+        } else {
+            assert!(flips >= 5, "{rates:?}");
+        }
+    }
+}
+
 #[test]
 fn a_pivot_ends_at_pivot_min_once_the_threat_is_no_longer_near() {
     let mut s = Script::load("paper");
