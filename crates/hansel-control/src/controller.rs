@@ -390,6 +390,7 @@ fn guarded_behaviour(b: Behaviour) -> bool {
     matches!(
         b,
         Behaviour::Spin
+            | Behaviour::Forward
             | Behaviour::Navigate
             | Behaviour::AlignCrumb
             | Behaviour::Corner

@@ -108,10 +108,24 @@ pub struct Threat {
     pub distance_m: f64,
 }
 
+/// The tightest arc the forward search drives, 1/m (radius 0.5 m): the last command
+/// of a correction can be much tighter than the course.
+const MAX_FORWARD_CURVATURE: f64 = 2.0;
+/// The forward search's largest turn toward a line in view, wheel fraction.
+const FORWARD_TURN_MAX: f64 = 0.15;
+
 /// Where recovery stands.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Phase {
     Following,
+    /// The forward search: along the last followed arc, or the line where a part of
+    /// it is in view; `driven_m` from the commands (the odometry may stand still on a
+    /// featureless floor).
+    Forward {
+        driven_m: f64,
+        curvature: f64,
+        count: u32,
+    },
     Stage1 {
         cycle: u32,
         spun_s: f64,
@@ -183,6 +197,8 @@ pub struct DecisionLayer {
     start_heading: Option<f64>,
     acquire_left: bool,
     acquire_count: u32,
+    /// The forward search's last command (its distance is integrated from them).
+    forward_command: WheelCommand,
 }
 
 /// The decision of one tick.
@@ -215,6 +231,7 @@ impl DecisionLayer {
             start_heading: None,
             acquire_left: true,
             acquire_count: 0,
+            forward_command: WheelCommand::STOP,
         }
     }
 
@@ -276,6 +293,7 @@ impl DecisionLayer {
         }
         match self.phase {
             Phase::Following => self.follow(cues, crumbs, events),
+            Phase::Forward { .. } => self.forward(cues, dt, crumbs, events),
             Phase::Stage1 { .. } => self.stage1(cues, dt, crumbs, events),
             Phase::Stage2 { .. } => self.stage2(cues, crumbs, events),
             Phase::AlignCrumb { .. } => self.align(cues, events),
@@ -577,7 +595,95 @@ impl DecisionLayer {
         if self.p.recovery.push_pose_on_loss {
             crumbs.push(cues.pose);
         }
+        let r = &self.p.recovery;
+        let off_a_stretch = self.heading_at_loss.is_some() && self.corner_at_loss.is_none();
+        if r.forward_search_m > 0.0 && off_a_stretch {
+            // The arc the robot was following, no tighter than the tightest the threat
+            // test predicts; straight when the last command did not drive forward.
+            let c = self.last_follow;
+            let curvature = if 0.5 * (c.left + c.right) > 0.05 {
+                self.p
+                    .robot
+                    .curvature(&c)
+                    .clamp(-MAX_FORWARD_CURVATURE, MAX_FORWARD_CURVATURE)
+            } else {
+                0.0
+            };
+            self.forward_command = WheelCommand::STOP;
+            self.phase = Phase::Forward {
+                driven_m: 0.0,
+                curvature,
+                count: 0,
+            };
+            events.push(Event::ForwardStarted {
+                t_s: secs(now),
+                curvature,
+            });
+            return self.forward(cues, 0.0, crumbs, events);
+        }
         self.start_stage1(0, now, events)
+    }
+
+    /// The forward search: drive on, counting confirmations (against the heading the
+    /// line was followed at, as Stage 1 does), for `forward_search_m`. Where a part of
+    /// the line is in view (the near or the far mask, beyond the worn stretch) the robot
+    /// steers for it (the P term of Eq. pid, bounded), slowed; else along the arc.
+    fn forward(
+        &mut self,
+        cues: &Cues,
+        dt: f64,
+        crumbs: &mut LineMap,
+        events: &mut Vec<Event>,
+    ) -> Plan {
+        let Phase::Forward {
+            mut driven_m,
+            curvature,
+            count,
+        } = self.phase
+        else {
+            return unreachable_stop();
+        };
+        let r = &self.p.recovery;
+        let now = cues.stamp;
+        let (v_last, _) = self.p.robot.twist(&self.forward_command);
+        driven_m += v_last.max(0.0) * dt;
+        let count = self.count_confirmation(count, cues);
+        if count >= r.n_confirm {
+            return self.reacquired(0, 0, now, events);
+        }
+        if driven_m >= r.forward_search_m - 1e-9 {
+            // The search drove past where the line would have come back: it is the first
+            // cycle's failed attempt, and Stage 2 takes the robot back to the line
+            // driven (a spin out here finds nothing, and turned robots back).
+            events.push(Event::ForwardEnded { t_s: secs(now) });
+            return self.after_failed_attempt(0, cues, crumbs, events);
+        }
+        self.phase = Phase::Forward {
+            driven_m,
+            curvature,
+            count,
+        };
+        let lf = &self.p.line_following;
+        let v = lf.v_base * r.forward_speed_scale;
+        let command = match cues.line.error.filter(|_| cues.line.visible()) {
+            // Proportional only, and bounded: in recovery's relaxed masks the error
+            // jumps between the near and the far mask, and a derivative kick on it
+            // spun the robot.
+            Some(e) => {
+                let u = (lf.kp * e).clamp(-FORWARD_TURN_MAX, FORWARD_TURN_MAX);
+                WheelCommand::new(v + u, v - u).clipped(lf.wheel_max)
+            }
+            None => {
+                let half = 0.5 * self.p.robot.wheel_separation_m;
+                WheelCommand::new(v * (1.0 - curvature * half), v * (1.0 + curvature * half))
+                    .clipped(lf.wheel_max)
+            }
+        };
+        self.forward_command = command;
+        Plan {
+            command,
+            behaviour: Behaviour::Forward,
+        }
     }
 
     fn spin_clockwise(&self) -> bool {

@@ -29,6 +29,8 @@ pub enum Behaviour {
     AvoidWarn,
     /// P1: an obstacle within d_near: bounded pivot in place.
     AvoidPivot,
+    /// P3, before Stage 1 (`forward_search_m`): driving on along the last followed arc.
+    Forward,
     /// P3 Stage 1: spin in place and search.
     Spin,
     /// P3 Stage 1: holding still while frames confirm a candidate.
@@ -70,6 +72,15 @@ pub enum Event {
         t_s: f64,
         pose: Pose2,
     },
+    /// The forward search starts (`forward_search_m`), along an arc of this curvature.
+    ForwardStarted {
+        t_s: f64,
+        curvature: f64,
+    },
+    /// The forward search drove its distance without a confirmation: Stage 1 follows.
+    ForwardEnded {
+        t_s: f64,
+    },
     Stage1Started {
         t_s: f64,
         cycle: u32,
@@ -99,6 +110,7 @@ pub enum Event {
         cycle: u32,
     },
     /// N_confirm consecutive frames confirmed the line: the reacquisition moment.
+    /// `stage` 0 is the forward search, 1 and 2 the paper's stages.
     Reacquired {
         t_s: f64,
         cycle: u32,
@@ -148,6 +160,8 @@ impl Event {
             Event::GraceStarted { t_s }
             | Event::GraceEnded { t_s }
             | Event::LineLost { t_s, .. }
+            | Event::ForwardStarted { t_s, .. }
+            | Event::ForwardEnded { t_s }
             | Event::Stage1Started { t_s, .. }
             | Event::Stage1Timeout { t_s, .. }
             | Event::Stage2Started { t_s, .. }

@@ -294,6 +294,15 @@ pub struct RecoveryParams {
     /// more than 60 deg off the line's direction false. Toward the side of a corner
     /// seen before the loss, `reversal_limit_deg` applies instead.
     pub reacquire_heading_limit_deg: f64,
+    /// The forward search (hansel's, issue 16): a loss off a followed stretch that was
+    /// not a corner first drives on along the last followed arc, at
+    /// `forward_speed_scale` of v_base, for up to this far (metres, odometry), counting
+    /// confirmations as Stage 1 does. It stands for the first cycle's Stage 1: when it
+    /// ends without the line, Stage 2 drives back to a breadcrumb. A worn stretch lies
+    /// ahead of where the line ran out, and a spin there turns the robot back onto the
+    /// line already driven. 0 = off (the paper: Stage 1 at once).
+    pub forward_search_m: f64,
+    pub forward_speed_scale: f64,
 }
 
 impl Default for RecoveryParams {
@@ -331,6 +340,8 @@ impl Default for RecoveryParams {
             reacquire_heading_limit_deg: 150.0,
             acquire_heading_limit_deg: 0.0,
             acquire_frames: 2,
+            forward_search_m: 0.0,
+            forward_speed_scale: 0.5,
         }
     }
 }
@@ -600,6 +611,13 @@ impl ControlParams {
             10.0,
         )?;
         check("recovery.sweep_deg", r.sweep_deg, 0.0, 90.0)?;
+        check("recovery.forward_search_m", r.forward_search_m, 0.0, 5.0)?;
+        check(
+            "recovery.forward_speed_scale",
+            r.forward_speed_scale,
+            0.05,
+            1.0,
+        )?;
         check("recovery.sweep_s", r.sweep_s, 0.0, 10.0)?;
         check("recovery.nav_align_deg", r.nav_align_deg, 0.0, 180.0)?;
         check("recovery.arrive_m", r.arrive_m, 0.001, 1.0)?;

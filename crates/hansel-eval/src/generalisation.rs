@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::records::{io_err, write_atomic, EpisodeRecord};
 use crate::results::MechanismCount;
-use crate::scoring::{FailureCause, Mechanism, Outcome};
+use crate::scoring::{FailureCause, Outcome};
 use crate::spec::{pair_files, RandomSpec};
 use crate::stats::{wilson, TimeStats, Z95};
 use crate::EvalError;
@@ -242,10 +242,7 @@ impl AllRuns {
             match sc.outcome {
                 Outcome::Success => {
                     a.successes += 1;
-                    match sc.mechanism {
-                        Some(Mechanism::Nav) => a.mechanism.nav += 1,
-                        _ => a.mechanism.spin += 1,
-                    }
+                    a.mechanism.add(sc.mechanism);
                     a.collisions += (sc.followup_collisions > 0) as usize;
                     a.followup_collision_steps += sc.followup_collisions as usize;
                     let c = sc.confirmation.as_ref();

@@ -42,7 +42,7 @@ fn row(label: &str, s: &Summary) -> [String; 9] {
         },
         f2(t.median),
         format!("{} – {}", f2(t.p10), f2(t.p90)),
-        format!("{} / {}", s.mechanism.spin, s.mechanism.nav),
+        s.mechanism.text(),
     ]
 }
 
@@ -207,6 +207,7 @@ fn outcome_text(r: &EpisodeRecord) -> String {
             r.score.mechanism.map_or("-", |m| match m {
                 crate::scoring::Mechanism::Spin => "spin",
                 crate::scoring::Mechanism::Nav => "nav",
+                crate::scoring::Mechanism::Forward => "forward",
             })
         ),
         (o, _) => format!("{o:?}").to_lowercase(),
@@ -220,6 +221,9 @@ fn course_figures(course: &str, s: &Summary, records: &[&EpisodeRecord]) -> [Str
         ("spin", s.mechanism.spin, "#4a7bd0"),
         ("nav", s.mechanism.nav, "#f28e2b"),
     ];
+    if s.mechanism.forward > 0 {
+        items.push(("forward", s.mechanism.forward, "#59a14f"));
+    }
     for c in FailureCause::ALL {
         let short = match c {
             FailureCause::BudgetExhausted => "budget",

@@ -16,6 +16,33 @@ use crate::EvalError;
 pub struct MechanismCount {
     pub spin: usize,
     pub nav: usize,
+    /// The forward search alone (`recovery.forward_search_m`); written only when some
+    /// run had it, so that the paper's profiles' results keep their layout.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub forward: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+impl MechanismCount {
+    /// Counts one success recovered by `m` (a success without one counts as spin).
+    pub fn add(&mut self, m: Option<Mechanism>) {
+        match m {
+            Some(Mechanism::Nav) => self.nav += 1,
+            Some(Mechanism::Forward) => self.forward += 1,
+            _ => self.spin += 1,
+        }
+    }
+
+    /// "spin / nav", and " / forward N" when the forward search recovered any.
+    pub fn text(&self) -> String {
+        match self.forward {
+            0 => format!("{} / {}", self.spin, self.nav),
+            f => format!("{} / {} / forward {f}", self.spin, self.nav),
+        }
+    }
 }
 
 /// The figures of one group of episodes.
@@ -79,10 +106,7 @@ impl Summary {
                 Outcome::Success => {
                     s.episodes += 1;
                     s.successes += 1;
-                    match sc.mechanism {
-                        Some(Mechanism::Nav) => s.mechanism.nav += 1,
-                        _ => s.mechanism.spin += 1,
-                    }
+                    s.mechanism.add(sc.mechanism);
                     s.reentries += sc.reentries as usize;
                     s.episodes_with_reentry += (sc.reentries > 0) as usize;
                     s.followup_collisions += sc.followup_collisions as usize;

@@ -126,6 +126,8 @@ pub enum Mechanism {
     Spin,
     /// Stage 2 drove before the confirmation.
     Nav,
+    /// The forward search (hansel's, before Stage 1) confirmed the line.
+    Forward,
 }
 
 /// Ground truth at the confirmation, in the units a reader checks.
@@ -382,7 +384,7 @@ impl Scorer {
             (Phase::Recovering, Event::RecoveryFailed { t_s, .. }) => {
                 self.fail(FailureCause::BudgetExhausted, *t_s)
             }
-            (Phase::Recovering, Event::Reacquired { t_s, .. }) => {
+            (Phase::Recovering, Event::Reacquired { t_s, stage, .. }) => {
                 let truth = &rec.truth;
                 let agrees = truth.agrees_with_reacquisition();
                 self.score.confirmed_s = Some(*t_s);
@@ -392,6 +394,8 @@ impl Scorer {
                     self.score.decided_s = *t_s;
                     self.score.mechanism = Some(if self.score.stage2_runs > 0 {
                         Mechanism::Nav
+                    } else if *stage == 0 {
+                        Mechanism::Forward
                     } else {
                         Mechanism::Spin
                     });

@@ -169,7 +169,7 @@ fn summary(out: &std::path::Path, r: &hansel_eval::Results) {
             "episodes": o.episodes, "successes": o.successes,
             "success_rate": o.success_rate, "wilson95": o.wilson95,
             "ttr_median_s": o.ttr_s.median, "ttr_mean_s": o.ttr_s.mean,
-            "spin": o.mechanism.spin, "nav": o.mechanism.nav,
+            "spin": o.mechanism.spin, "nav": o.mechanism.nav, "forward": o.mechanism.forward,
             "absorbed": o.absorbed, "failures": o.failures,
             "wall_s": r.wall_s, "cpu_s": r.cpu_s,
             "report": out.join("report.html"),

@@ -1371,3 +1371,60 @@ fn after_a_stage2_arrival_the_crumb_heading_is_the_direction_to_face() {
     assert!(h > limit);
     assert!(!confirms_at(&mut s, 0.0));
 }
+
+/// `forward_search_m`: a loss off a followed stretch drives on along the last arc and
+/// confirms as Stage 1 does (Reacquired at stage 0); without the line it drives its
+/// distance, measured from its own commands, and Stage 2 takes the robot back.
+#[test]
+fn the_forward_search_drives_on_then_hands_over_to_stage2() {
+    let mut p = profile("tuned");
+    p.recovery.forward_search_m = 0.5;
+    let (v_base, scale) = (p.line_following.v_base, p.recovery.forward_speed_scale);
+    let speed_mps = p.robot.wheel_speed_mps * v_base * scale;
+    let g = ticks(p.recovery.grace_s);
+    let n_confirm = p.recovery.n_confirm as usize;
+    for line_returns in [true, false] {
+        let mut s = Script::new(p.clone());
+        for c in crumbs() {
+            s.map.push(c);
+        }
+        s.run(20, line(0.0));
+        let t = s.run_until(lost(), g + 1, |e| matches!(e, Event::LineLost { .. }));
+        assert!(t.has(
+            |e| matches!(e, Event::ForwardStarted { curvature, .. } if curvature.abs() < 1e-9)
+        ));
+        assert!(!t.has(|e| matches!(e, Event::Stage1Started { .. })));
+        assert_eq!(t.behaviour(), Behaviour::Forward);
+        let c = t.command();
+        assert!(
+            (c.left - v_base * scale).abs() < 1e-12 && c.left == c.right,
+            "{c:?}"
+        );
+        let lost_at = t.k;
+        if line_returns {
+            s.run(4, lost());
+            let t = s.run_until(confirming(), n_confirm, |e| {
+                matches!(
+                    e,
+                    Event::Reacquired {
+                        stage: 0,
+                        cycle: 0,
+                        ..
+                    }
+                )
+            });
+            assert_eq!(t.k, lost_at + 4 + n_confirm);
+            continue;
+        }
+        let max = (0.5 / (speed_mps * DT)).ceil() as usize + 2;
+        let t = s.run_until(lost(), max, |e| matches!(e, Event::ForwardEnded { .. }));
+        // 0.5 m at the forward speed, the first tick (no command yet) not counted.
+        let want = lost_at + (0.5 / (speed_mps * DT) - 1e-9).ceil() as usize;
+        assert_eq!(t.k, want);
+        assert!(t.has(|e| matches!(e, Event::Stage2Started { cycle: 0, .. })));
+        assert_eq!(t.behaviour(), Behaviour::Navigate);
+        assert!(s.log[lost_at..t.k]
+            .iter()
+            .all(|t| t.behaviour() == Behaviour::Forward));
+    }
+}

@@ -189,6 +189,45 @@ fn spin_success_measures_ttr_from_onset_and_from_declaration() {
     assert!(log.scorer.done());
 }
 
+/// The forward search (stage 0) confirming before any Stage 2 is its own mechanism;
+/// after a Stage 2 the success is `nav` whatever stage confirms.
+#[test]
+fn a_forward_search_success_is_forward_unless_stage2_ran() {
+    for stage2 in [false, true] {
+        let mut log = Log::new(paper_fault());
+        log.at(4.0, |t| vec![w(WorldEvent::FaultOnset { t_s: t })])
+            .at(4.6, |t| {
+                vec![
+                    lost(t),
+                    c(Event::ForwardStarted {
+                        t_s: t,
+                        curvature: 0.0,
+                    }),
+                ]
+            });
+        if stage2 {
+            log.at(6.0, |t| {
+                vec![c(Event::Stage2Started {
+                    t_s: t,
+                    cycle: 0,
+                    target: Pose2::new(0.0, 0.0, 0.0),
+                    distance_m: 0.3,
+                })]
+            });
+        }
+        log.at(6.5, |t| vec![reacquired(t, 0)]);
+        let s = log.score();
+        assert_eq!(s.outcome, Outcome::Success);
+        let want = if stage2 {
+            Mechanism::Nav
+        } else {
+            Mechanism::Forward
+        };
+        assert_eq!(s.mechanism, Some(want));
+        assert_eq!(s.cycles, 0, "no Stage 1 ran");
+    }
+}
+
 #[test]
 fn nav_success_and_reentries_in_the_follow_up() {
     let mut log = Log::new(paper_fault());
