@@ -4,7 +4,7 @@
 //! file as an uninterrupted run; `hansel report DIR` rebuilds the results from
 //! `episodes.jsonl` alone.
 
-use crate::{hansel, read, run_ok};
+use crate::{hansel, read, run_ok, with_out};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -14,7 +14,7 @@ use hansel_eval::Results;
 const EPISODES: &str = "4";
 
 fn campaign_args(out: &Path, threads: &str) -> Vec<String> {
-    [
+    let words = [
         "campaign",
         "--episodes",
         EPISODES,
@@ -27,11 +27,8 @@ fn campaign_args(out: &Path, threads: &str) -> Vec<String> {
         "--threads",
         threads,
         "--out",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain(std::iter::once(out.display().to_string()))
-    .collect()
+    ];
+    with_out(&words, out)
 }
 
 /// Equal files, or a short message naming the first line and field that differ.

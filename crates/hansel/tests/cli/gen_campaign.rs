@@ -4,7 +4,7 @@
 //! the all-runs figures; the pair's files are what `hansel gen` writes from the seeds
 //! in the record; bad options are refused with a message.
 
-use crate::{hansel, read, run_ok};
+use crate::{hansel, read, run_ok, with_out};
 use std::path::Path;
 use std::process::Command;
 
@@ -12,7 +12,7 @@ use hansel_eval::records::read_episodes;
 use hansel_eval::Results;
 
 fn args(out: &Path, threads: &str) -> Vec<String> {
-    [
+    let words = [
         "campaign",
         "--random",
         "2",
@@ -25,11 +25,8 @@ fn args(out: &Path, threads: &str) -> Vec<String> {
         "--threads",
         threads,
         "--out",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain(std::iter::once(out.display().to_string()))
-    .collect()
+    ];
+    with_out(&words, out)
 }
 
 fn refused(cmd: &mut Command, needle: &str) {

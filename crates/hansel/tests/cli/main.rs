@@ -7,7 +7,7 @@ mod common;
 mod gen_campaign;
 mod ros2;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The binary under test.
@@ -28,4 +28,13 @@ fn run_ok(cmd: &mut Command) -> String {
 
 fn read(p: PathBuf) -> String {
     std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// `words` then `--out OUT`, as the arguments of a command.
+fn with_out(words: &[&str], out: &Path) -> Vec<String> {
+    words
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect()
 }
