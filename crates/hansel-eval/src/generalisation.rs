@@ -21,23 +21,12 @@ use hansel_sim::{Course, Scene, World};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+pub use crate::records::PairTag;
 use crate::records::{io_err, write_atomic, EpisodeRecord};
-use crate::results::MechanismCount;
-use crate::scoring::{FailureCause, Outcome};
+use crate::scoring::{FailureCause, MechanismCount, Outcome};
 use crate::spec::{pair_files, RandomSpec};
 use crate::stats::{wilson, TimeStats, Z95};
 use crate::EvalError;
-
-/// Which generated pair a record ran on.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct PairTag {
-    pub index: usize,
-    pub family: CourseFamily,
-    /// The pair's generator seed (`hansel gen course --seed` and `gen world --seed`).
-    pub seed: u64,
-    /// The world's kind: its floor material (`carpet_tiles` or `concrete`).
-    pub world_kind: String,
-}
 
 /// One generated pair, as its files hold it.
 #[derive(Clone, Debug)]

@@ -9,6 +9,7 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 
+use hansel_sim::gen::CourseFamily;
 use hansel_sim::{FaultKind, FaultPlan};
 use serde::{Deserialize, Serialize};
 
@@ -46,6 +47,17 @@ impl Shard {
     }
 }
 
+/// Which generated pair a record ran on.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PairTag {
+    pub index: usize,
+    pub family: CourseFamily,
+    /// The pair's generator seed (`hansel gen course --seed` and `gen world --seed`).
+    pub seed: u64,
+    /// The world's kind: its floor material (`carpet_tiles` or `concrete`).
+    pub world_kind: String,
+}
+
 /// One line of `episodes.jsonl`: the episode's definition, its drawn fault, its score
 /// and the paths the report draws. Nothing here depends on the machine or the clock.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -73,7 +85,7 @@ pub struct EpisodeRecord {
     /// The generated pair of a random campaign (its course and world are then files
     /// under the campaign's `gen/`); absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pair: Option<crate::generalisation::PairTag>,
+    pub pair: Option<PairTag>,
 }
 
 /// Path sampling of the records: every 10 ticks (0.5 s).

@@ -7,43 +7,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::records::{write_atomic, EpisodeRecord, Manifest, Shard};
-use crate::scoring::{FailureCause, Mechanism, Outcome};
+use crate::scoring::{FailureCause, Mechanism, MechanismCount, Outcome};
 use crate::stats::{wilson, TimeStats, Z95};
 use crate::EvalError;
-
-/// Spin / nav split of the successes.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MechanismCount {
-    pub spin: usize,
-    pub nav: usize,
-    /// The forward search alone (`recovery.forward_search_m`); written only when some
-    /// run had it, so that the paper's profiles' results keep their layout.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub forward: usize,
-}
-
-fn is_zero(n: &usize) -> bool {
-    *n == 0
-}
-
-impl MechanismCount {
-    /// Counts one success recovered by `m` (a success without one counts as spin).
-    pub fn add(&mut self, m: Option<Mechanism>) {
-        match m {
-            Some(Mechanism::Nav) => self.nav += 1,
-            Some(Mechanism::Forward) => self.forward += 1,
-            _ => self.spin += 1,
-        }
-    }
-
-    /// "spin / nav", and " / forward N" when the forward search recovered any.
-    pub fn text(&self) -> String {
-        match self.forward {
-            0 => format!("{} / {}", self.spin, self.nav),
-            f => format!("{} / {} / forward {f}", self.spin, self.nav),
-        }
-    }
-}
 
 /// The figures of one group of episodes.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

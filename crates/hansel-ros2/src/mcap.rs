@@ -24,6 +24,10 @@ use crate::pairing::{Pairing, Rejection, Stream};
 use crate::schema;
 use crate::Topics;
 
+/// The frame id of the camera's images in the bags hansel writes (the Astra driver's
+/// colour optical frame).
+pub const CAMERA_FRAME: &str = "camera_color_optical_frame";
+
 /// The MCAP profile of rosbag2 files.
 pub const PROFILE: &str = "ros2";
 /// Schema encoding of ROS 2 `.msg` definitions.
@@ -399,7 +403,7 @@ pub fn bag_from_tum(seq: &TumSequence, path: &Path, topics: &Topics) -> Result<u
             path: seq.dir.clone(),
             what: e.to_string(),
         })?;
-        let header = Header::new(f.stamp, crate::recorder::CAMERA_FRAME);
+        let header = Header::new(f.stamp, CAMERA_FRAME);
         w.write(
             &topics.info,
             &CameraInfo::pinhole(header.clone(), &k),

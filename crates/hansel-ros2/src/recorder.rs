@@ -26,14 +26,13 @@ use crate::cdr::{
     TfMessage, Transform, TransformStamped, TwistWithCovariance, Vector3,
 };
 use crate::error::Result;
-use crate::mcap::BagWriter;
+use crate::mcap::{BagWriter, CAMERA_FRAME};
 use crate::twist::WheelGeometry;
 use crate::Topics;
 
 pub const WORLD_FRAME: &str = "world";
 pub const BASE_FRAME: &str = "base_link";
 pub const ESTIMATE_FRAME: &str = "base_link_estimate";
-pub const CAMERA_FRAME: &str = "camera_color_optical_frame";
 pub const ODOM_TOPIC: &str = "/odom";
 pub const GROUND_TRUTH_TOPIC: &str = "/ground_truth";
 pub const TF_TOPIC: &str = "/tf";
