@@ -598,8 +598,8 @@ impl DecisionLayer {
         let r = &self.p.recovery;
         let off_a_stretch = self.heading_at_loss.is_some() && self.corner_at_loss.is_none();
         if r.forward_search_m > 0.0 && off_a_stretch {
-            // The arc the robot was following, no tighter than the tightest the threat
-            // test predicts; straight when the last command did not drive forward.
+            // The arc the robot was following, no tighter than MAX_FORWARD_CURVATURE;
+            // straight when the last command did not drive forward.
             let c = self.last_follow;
             let curvature = if 0.5 * (c.left + c.right) > 0.05 {
                 self.p
