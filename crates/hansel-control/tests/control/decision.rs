@@ -528,7 +528,11 @@ fn crumbs() -> Vec<Pose2> {
 }
 
 fn with_crumbs(name: &str) -> Script {
-    let mut s = Script::load(name);
+    crumbed(Script::load(name))
+}
+
+/// `s` with `crumbs()` in its breadcrumb map.
+fn crumbed(mut s: Script) -> Script {
     for c in crumbs() {
         s.map.push(c);
     }
@@ -1384,10 +1388,7 @@ fn the_forward_search_drives_on_then_hands_over_to_stage2() {
     let g = ticks(p.recovery.grace_s);
     let n_confirm = p.recovery.n_confirm as usize;
     for line_returns in [true, false] {
-        let mut s = Script::new(p.clone());
-        for c in crumbs() {
-            s.map.push(c);
-        }
+        let mut s = crumbed(Script::new(p.clone()));
         s.run(20, line(0.0));
         let t = s.run_until(lost(), g + 1, |e| matches!(e, Event::LineLost { .. }));
         assert!(t.has(

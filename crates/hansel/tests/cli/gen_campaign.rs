@@ -155,48 +155,31 @@ fn a_random_campaign_is_deterministic_resumes_and_scores_all_runs() {
         "differs from what the generator draws",
     );
 
-    // Bad options.
-    refused(
-        hansel()
-            .args(["campaign", "--random", "2", "--out"])
-            .arg(root.join("x")),
-        "--gen-seed",
-    );
-    refused(
-        hansel()
-            .args([
-                "campaign",
-                "--random",
-                "2",
-                "--gen-seed",
-                "1",
-                "--courses",
-                "oval",
-                "--out",
-            ])
-            .arg(root.join("x")),
-        "--courses",
-    );
-    refused(
-        hansel()
-            .args([
-                "campaign",
-                "--random",
-                "2",
-                "--gen-seed",
-                "1",
-                "--family",
-                "wavy",
-                "--out",
-            ])
-            .arg(root.join("x")),
-        "--family",
-    );
-    refused(
-        hansel()
-            .args(["gen", "course", "--seed", "1", "--family", "wavy", "--out"])
-            .arg(root.join("x.toml")),
-        "--family",
-    );
+    // Bad options: each refused with a message naming the option.
+    let random = ["campaign", "--random", "2"];
+    let bad: [(Vec<&str>, &str, &str); 4] = [
+        (random.to_vec(), "x", "--gen-seed"),
+        (
+            [&random[..], &["--gen-seed", "1", "--courses", "oval"]].concat(),
+            "x",
+            "--courses",
+        ),
+        (
+            [&random[..], &["--gen-seed", "1", "--family", "wavy"]].concat(),
+            "x",
+            "--family",
+        ),
+        (
+            vec!["gen", "course", "--seed", "1", "--family", "wavy"],
+            "x.toml",
+            "--family",
+        ),
+    ];
+    for (words, out, needle) in bad {
+        refused(
+            hansel().args(words).arg("--out").arg(root.join(out)),
+            needle,
+        );
+    }
     let _ = std::fs::remove_dir_all(&root);
 }
