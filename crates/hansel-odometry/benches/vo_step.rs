@@ -2,11 +2,12 @@
 //! methods, and its stages. Frames 10 and 11 are stepped alternately, so every
 //! measured step matches against a real previous frame.
 //!
-//! `five_point_solver`: the minimal five-point solver alone, kornia-3d's
-//! `essential_5pt` against our `essential::nister::solve`, each on the same 64 random
-//! problems per iteration (no shared data needed).
+//! `five_point_solver`: the minimal five-point solver alone, our
+//! `essential::nister::solve` (and with `--features kornia-parity` kornia-3d's
+//! `essential_5pt` beside it), on the same 64 random problems per iteration (no shared
+//! data needed).
 //!
-//! cargo bench -p hansel-odometry --bench vo_step
+//! cargo bench -p hansel-odometry --bench vo_step [--features kornia-parity]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hansel_core::nalgebra::{Rotation3, Unit, Vector2, Vector3};
@@ -19,7 +20,6 @@ use hansel_odometry::features::GrayImage;
 use hansel_odometry::matching::match_ratio;
 use hansel_odometry::{CameraMount, VisualOdometry, VoParams};
 use hansel_test_support::shared_data;
-use kornia_algebra::Vec2F64;
 
 fn bench(c: &mut Criterion) {
     let Some(seq) = shared_data::tick_sequence("benchmark skipped") else {
@@ -102,24 +102,28 @@ fn five_point_problem(rng: &mut Rng) -> ([Vector2<f64>; 5], [Vector2<f64>; 5]) {
 fn five_point_solver(c: &mut Criterion) {
     let mut rng = Rng::new(5);
     let problems: Vec<_> = (0..64).map(|_| five_point_problem(&mut rng)).collect();
-    let kornia_problems: Vec<([Vec2F64; 5], [Vec2F64; 5])> = problems
-        .iter()
-        .map(|(a, b)| {
-            (
-                a.map(|p| Vec2F64::new(p.x, p.y)),
-                b.map(|p| Vec2F64::new(p.x, p.y)),
-            )
-        })
-        .collect();
     let mut g = c.benchmark_group("five_point_solver");
-    g.bench_function("kornia", |bch| {
-        bch.iter(|| {
-            kornia_problems
-                .iter()
-                .map(|(a, b)| kornia_3d::pose::essential_5pt(a, b).len())
-                .sum::<usize>()
-        })
-    });
+    #[cfg(feature = "kornia-parity")]
+    {
+        use kornia_algebra::Vec2F64;
+        let kornia_problems: Vec<([Vec2F64; 5], [Vec2F64; 5])> = problems
+            .iter()
+            .map(|(a, b)| {
+                (
+                    a.map(|p| Vec2F64::new(p.x, p.y)),
+                    b.map(|p| Vec2F64::new(p.x, p.y)),
+                )
+            })
+            .collect();
+        g.bench_function("kornia", |bch| {
+            bch.iter(|| {
+                kornia_problems
+                    .iter()
+                    .map(|(a, b)| kornia_3d::pose::essential_5pt(a, b).len())
+                    .sum::<usize>()
+            })
+        });
+    }
     let mut out = EssentialCandidates::new();
     g.bench_function("nister", |bch| {
         bch.iter(|| {

@@ -16,6 +16,7 @@
 //! Entry points: [`VisualOdometry`] (one [`VoStep`] per [`hansel_core::RgbdFrame`]),
 //! [`LineMap`], [`two_view()`] and [`replay()`]; trajectory metrics in [`metrics`].
 
+pub mod ap3p;
 pub mod camera;
 pub mod error;
 pub mod essential;

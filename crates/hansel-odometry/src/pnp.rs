@@ -4,9 +4,9 @@
 //! a floor-only scene (the essential matrix's planar "twin") and pure rotation (no
 //! epipolar baseline). With metric 3D points neither is ambiguous.
 //!
-//! 1. Minimal solver: kornia-3d 0.2.0 `solve_ap3p_multi` (Ke and Roumeliotis 2017,
-//!    OpenCV's AP3P), three 3D-2D pairs, up to four poses, computed in f32 on
-//!    normalised coordinates (K = I).
+//! 1. Minimal solver: AP3P ([`crate::ap3p`]: Ke and Roumeliotis 2017, OpenCV's AP3P as
+//!    kornia-3d 0.2.0 ports it), three 3D-2D pairs, up to four poses, from f32 inputs
+//!    on normalised coordinates (K = I), returned rounded to f32.
 //! 2. MSAC on the reprojection error (Eq. "reprojection"):
 //!    d_i = || pi(R X_i + t) - x_i ||, pi(X) = (X/Z, Y/Z), normalised units;
 //!    a point behind the camera costs tau^2. OpenCV's `solvePnPRansac` counts
@@ -16,8 +16,8 @@
 
 use hansel_core::nalgebra::{Matrix3, Rotation3, SVector, Vector2, Vector3};
 use hansel_core::rng::Rng;
-use kornia_algebra::{Mat3AF32, Vec2F32, Vec3AF32};
 
+use crate::ap3p::{self, Ap3pPose};
 use crate::msac;
 use crate::optim::Lm;
 
@@ -143,30 +143,26 @@ pub fn estimate(
         return None;
     }
     let t2 = cfg.threshold * cfg.threshold;
-    let k = Mat3AF32::IDENTITY;
+    let mut sols = [Ap3pPose::default(); ap3p::MAX_SOLUTIONS];
     let (best, it) = msac::search::<(Matrix3<f64>, Vector3<f64>), 3>(
         n,
         cfg.confidence,
         cfg.max_iters,
         rng,
         |idx, emit| {
-            let w: [Vec3AF32; 3] = std::array::from_fn(|j| {
+            let w: [[f32; 3]; 3] = std::array::from_fn(|j| {
                 let p = pts[idx[j]];
-                Vec3AF32::new(p.x as f32, p.y as f32, p.z as f32)
+                [p.x as f32, p.y as f32, p.z as f32]
             });
-            let im: [Vec2F32; 3] =
-                std::array::from_fn(|j| Vec2F32::new(x[idx[j]].x as f32, x[idx[j]].y as f32));
-            let Ok(sols) = kornia_3d::pnp::ap3p::solve_ap3p_multi(&w, &im, &k) else {
-                return;
-            };
-            for s in sols {
-                let cols: [f32; 9] = s.rotation.into();
-                let r = Matrix3::from_iterator(cols.iter().map(|&v| v as f64));
-                let t = Vector3::new(
-                    s.translation.x as f64,
-                    s.translation.y as f64,
-                    s.translation.z as f64,
-                );
+            let im: [[f32; 2]; 3] =
+                std::array::from_fn(|j| [x[idx[j]].x as f32, x[idx[j]].y as f32]);
+            let found = ap3p::solve(&w, &im, &mut sols);
+            // Rounded to f32, as the solver's results always were (kornia-3d's types):
+            // the figures in docs/ were measured so, and the f64 refit follows anyway.
+            let f32_then_f64 = |v: f64| v as f32 as f64;
+            for s in &sols[..found] {
+                let r = Matrix3::from_fn(|i, j| f32_then_f64(s.r[i][j]));
+                let t = Vector3::from_fn(|i, _| f32_then_f64(s.t[i]));
                 if r.iter().all(|v| v.is_finite()) && t.iter().all(|v| v.is_finite()) {
                     emit((r, t));
                 }

@@ -769,7 +769,6 @@ mod tests {
     use crate::essential::skew;
     use hansel_core::nalgebra::{Rotation3, Unit, Vector3};
     use hansel_core::rng::Rng;
-    use kornia_algebra::Vec2F64;
 
     struct Problem {
         x1: [Vector2<f64>; 5],
@@ -835,7 +834,9 @@ mod tests {
         (epi, e.determinant().abs(), trace)
     }
 
+    #[cfg(feature = "kornia-parity")]
     fn kornia(p: &Problem) -> Vec<Matrix3<f64>> {
+        use kornia_algebra::Vec2F64;
         let s1: [Vec2F64; 5] = std::array::from_fn(|k| Vec2F64::new(p.x1[k].x, p.x1[k].y));
         let s2: [Vec2F64; 5] = std::array::from_fn(|k| Vec2F64::new(p.x2[k].x, p.x2[k].y));
         kornia_3d::pose::essential_5pt(&s1, &s2)
@@ -913,7 +914,9 @@ mod tests {
     /// versa, in at least 98 % of the problems. The mismatches are sorted by cause;
     /// on this seed nearly all are kornia's: eigenvalues of its QR iteration that are
     /// no solution at all (the constraints far from zero), or solutions it gets less
-    /// accurately than 1e-6.
+    /// accurately than 1e-6. (`--features kornia-parity`: kornia-3d is not built
+    /// otherwise.)
+    #[cfg(feature = "kornia-parity")]
     #[test]
     fn matches_kornias_solution_set() {
         let problems = general_problems();

@@ -1,5 +1,6 @@
 //! The integration tests of hansel-odometry, in one binary (one link instead of one per file).
 
+mod ap3p;
 mod common;
 mod corrupt_frames;
 mod euroc_pair;

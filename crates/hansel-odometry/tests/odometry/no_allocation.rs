@@ -3,11 +3,8 @@
 //! `realloc` this thread makes while a closure runs.
 //!
 //! - The front end (grey, GFTT, ORB, matching) allocates nothing after a warm-up.
-//! - A whole five-point step allocates nothing (its minimal solver, `essential::
-//!   nister`, writes into a buffer on the stack).
-//! - A whole RGB-D step allocates only inside kornia-3d's P3P solver, which returns a
-//!   `Vec` of solutions per RANSAC sample (`solve_ap3p_multi`): at most a few
-//!   allocations per RANSAC iteration, none per point. Measured and bounded here.
+//! - A whole step allocates nothing, five-point or RGB-D: their minimal solvers
+//!   (`essential::nister`, `ap3p`) write into buffers on the stack.
 
 use hansel_odometry::features::gftt::Gftt;
 use hansel_odometry::features::orb::OrbExtractor;
@@ -66,12 +63,6 @@ fn steady_state_steps_allocate_nothing_of_their_own() {
         let method = vo.params().method;
         println!("{method:?}: {steps} steps, {updates} updates, {n} allocations ({per_step:.1} per step)");
         assert_eq!(updates, steps);
-        match method {
-            hansel_odometry::VoMethod::FivePoint => assert_eq!(n, 0, "five-point steps allocated"),
-            // A few per P3P sample: the iteration counts here are tens, not hundreds.
-            hansel_odometry::VoMethod::Rgbd => {
-                assert!(per_step < 400.0, "{per_step} allocations per step")
-            }
-        }
+        assert_eq!(n, 0, "{method:?} steps allocated");
     }
 }
