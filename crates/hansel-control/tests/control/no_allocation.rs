@@ -7,15 +7,12 @@
 //! Frames come from the simulator (always available): the oval in the office, driven
 //! by the ground-truth follower, rendered before counting, 20 Hz stamps.
 //!
-//! Asserted after a warm-up:
-//! - Monitor, hsv+masks, floor model, components, obstacles and the Plan stage
-//!   (decision layer, actuation): zero allocations on every tick that emits no event
-//!   (an event is a `Vec` push by design; none is expected here, and the test checks
-//!   that the plain following ticks are the ones counted).
-//! - VO: only the allocations inside kornia-3d's minimal solver remain: the rgbd
-//!   method's AP3P (`solve_ap3p_multi`) returns a `Vec` of solutions per RANSAC sample,
-//!   so at most one allocation per RANSAC iteration; the bound asserted is
-//!   `max_iters` of the PnP RANSAC per tick (measured counts are printed).
+//! Asserted after a warm-up: every stage (monitor, hsv+masks, floor model,
+//! components, obstacles, VO, and Plan: decision layer, actuation) makes zero
+//! allocations on every tick that emits no event (an event is a `Vec` push by design;
+//! none is expected here, and the test checks that the plain following ticks are the
+//! ones counted). The VO's minimal solvers (five-point and AP3P) write into buffers on
+//! the stack.
 
 use std::sync::Arc;
 
@@ -72,7 +69,6 @@ fn steady_state_ticks_allocate_only_in_the_vo_solver() {
         f.stamp = Stamp::from_secs(0.05 * (i + 1) as f64);
     }
     let params = ControlParams::load("tuned").expect("tuned profile");
-    let max_iters = params.odometry.pnp_max_iters;
     let mut ctl =
         Controller::new(Intrinsics::paper(), CameraMount::default(), params).expect("controller");
     // Warm-up: the floor model's 20 frames, and every buffer at its working size.
@@ -81,7 +77,6 @@ fn steady_state_ticks_allocate_only_in_the_vo_solver() {
         ctl.tick(f);
     }
     let mut totals = [0usize; STAGES];
-    let mut max_vo = 0usize;
     let mut counted = 0usize;
     for f in &frames[warm..] {
         let mut probe = AllocProbe {
@@ -99,21 +94,12 @@ fn steady_state_ticks_allocate_only_in_the_vo_solver() {
         for (t, n) in totals.iter_mut().zip(probe.per_stage) {
             *t += n;
         }
-        max_vo = max_vo.max(probe.per_stage[index(TickStage::Odometry)]);
-        let vo = index(TickStage::Odometry);
-        for (k, &n) in probe.per_stage.iter().enumerate() {
-            if k != vo {
-                assert_eq!(n, 0, "stage {k} allocated {n} times: {:?}", probe.per_stage);
-            }
-        }
-        assert!(
-            probe.per_stage[vo] <= max_iters,
-            "VO allocated {} times (bound {max_iters})",
-            probe.per_stage[vo]
+        assert_eq!(
+            probe.per_stage, [0; STAGES],
+            "allocations per stage [monitor, hsv, floor, components, obstacles, vo, plan]"
         );
     }
     eprintln!(
-        "{counted} steady-state ticks; allocations per stage [monitor, hsv, floor, components, obstacles, vo, plan]: {totals:?}; VO at most {max_vo} in one tick ({:.1} per tick)",
-        totals[index(TickStage::Odometry)] as f64 / counted as f64
+        "{counted} steady-state ticks; allocations per stage [monitor, hsv, floor, components, obstacles, vo, plan]: {totals:?}"
     );
 }
