@@ -16,7 +16,7 @@ use hansel_perception::{
 };
 use serde::Serialize;
 
-use crate::cues::CueBuilder;
+use crate::cues::{Analyzed, CueBuilder};
 use crate::dead_reckoning::{self, WheelOdometry};
 use crate::decision::{Cues, DecisionLayer, Phase};
 use crate::events::{secs, Behaviour, Event};
@@ -78,6 +78,8 @@ pub struct Diagnostics {
     pub obstacle_box_px: Option<[f32; 4]>,
     /// What the obstacle memory's guard did to the command, if anything.
     pub guard: Option<String>,
+    /// Passing with clearance (`avoidance.pass_clearance_m`), when it ran.
+    pub pass: Option<crate::clearance::Pass>,
 }
 
 /// The result of one tick.
@@ -223,14 +225,16 @@ impl Controller {
         }
         probe.stage_done(TickStage::Odometry);
         let following = matches!(self.decision.phase(), Phase::Following);
-        let cues = self.cues.cues(
-            now,
-            &line,
-            &self.report,
-            &self.last_command,
-            (self.pose, self.wheel_pose),
+        let cues = self.cues.cues(&Analyzed {
+            stamp: now,
+            line: &line,
+            report: &self.report,
+            last_command: &self.last_command,
+            pose: self.pose,
+            wheel_pose: self.wheel_pose,
             following,
-        );
+            obstacles: self.obstacles.as_ref(),
+        });
 
         // ---- Plan
         let plan = self.decision.plan(&cues, &mut self.line_map, &mut events);
@@ -362,6 +366,7 @@ impl Controller {
         });
         d.near_top_px = line.near.map(|b| b.bbox.y);
         d.obstacle_box_px = nearest.map(|o| [o.bbox.x0, o.bbox.y0, o.bbox.x1, o.bbox.y1]);
+        d.pass = self.cues.pass();
     }
 
     fn safe_stop(

@@ -22,14 +22,20 @@
 //!   robot's predicted path (footprint half-width plus `threat_clearance_m`): the arc
 //!   of the last command's curvature, and with `path_along_line` also the followed
 //!   line's floor fit, extended. A robot that is not driving forward sees no threat.
+//! - **Passing with clearance** (`pass_clearance_m`, `clearance.rs`): while the
+//!   remembered line is pursued, the pursuit target moves sideways past remembered
+//!   obstacles; within the stretch of path that check covers, its blocked distance is
+//!   the threat, and the test above judges only what lies beyond.
 
 use hansel_core::{CameraMount, Intrinsics, Pose2, RobotParams, Stamp, WheelCommand};
 use hansel_perception::{
     BlobStats, LineObservation, LineSource, NearLine, ObstacleReport, ObstacleSource, Side,
 };
 
+use crate::clearance::{Clearance, Pass, PassGeometry};
 use crate::decision::{Cues, LineCue, Threat};
-use crate::line_memory::LineMemory;
+use crate::line_memory::{LineMemory, Pursuit};
+use crate::obstacle_memory::ObstacleMemory;
 use crate::params::{ControlParams, Follower};
 
 /// A forward command (wheel fraction) below which the robot counts as not driving.
@@ -39,6 +45,26 @@ const MIN_FORWARD: f64 = 0.05;
 const MAX_PATH_CURVATURE: f64 = 3.0;
 /// A blob within this many pixels of the image's side touches it.
 const EDGE_PX: u32 = 2;
+
+/// What Analyze has for the cue builder this tick.
+#[derive(Clone, Copy)]
+pub struct Analyzed<'a> {
+    pub stamp: Stamp,
+    pub line: &'a LineObservation,
+    pub report: &'a ObstacleReport,
+    /// The command of the previous tick (the predicted path).
+    pub last_command: &'a WheelCommand,
+    /// The controller's pose.
+    pub pose: Pose2,
+    /// The wheels' motion alone, integrated: the line memory's frame (smooth from tick
+    /// to tick).
+    pub wheel_pose: Pose2,
+    /// The decision layer is following the line (not recovering): the line memory is
+    /// kept.
+    pub following: bool,
+    /// The short-term obstacle memory, if kept.
+    pub obstacles: Option<&'a ObstacleMemory>,
+}
 
 /// The cue builder and its memory across frames.
 #[derive(Clone, Debug)]
@@ -58,6 +84,12 @@ pub struct CueBuilder {
     corner_exit: Option<Side>,
     /// The line as seen while following (`line_following.method = memory`).
     memory: LineMemory,
+    /// The camera's optical centre ahead of the axle, metres (obstacle depths are
+    /// from it).
+    camera_forward_m: f64,
+    /// Passing with clearance (`avoidance.pass_clearance_m`), and its last finding.
+    clearance: Clearance,
+    last_pass: Option<Pass>,
 }
 
 /// Half the painted line's width in whole pixels at the middle of the image's bottom
@@ -87,6 +119,9 @@ impl CueBuilder {
             near_continued: true,
             corner_exit: None,
             memory: LineMemory::new(),
+            camera_forward_m: mount.forward_m,
+            clearance: Clearance::default(),
+            last_pass: None,
         }
     }
 
@@ -95,29 +130,81 @@ impl CueBuilder {
         &self.memory
     }
 
-    /// The Decision Layer's cues for the frame at `stamp`. `poses`: the controller's
-    /// pose, and the wheels' alone (the line memory's frame: smooth from tick to tick).
-    /// `following`: the decision layer is following the line (not recovering), so the
-    /// line memory is kept.
-    pub fn cues(
-        &mut self,
-        stamp: Stamp,
-        line: &LineObservation,
-        report: &ObstacleReport,
-        last_command: &WheelCommand,
-        poses: (Pose2, Pose2),
-        following: bool,
-    ) -> Cues {
-        let (pose, wheel_pose) = poses;
+    /// What passing with clearance found this tick, if it ran.
+    pub fn pass(&self) -> Option<Pass> {
+        self.last_pass
+    }
+
+    /// The Decision Layer's cues for this tick.
+    pub fn cues(&mut self, a: &Analyzed) -> Cues {
+        let Analyzed {
+            stamp,
+            line,
+            report,
+            last_command,
+            pose,
+            wheel_pose,
+            following,
+            obstacles,
+        } = *a;
         let mut cue = self.line(line);
         cue.pursuit = self.pursue(stamp, line, &cue, &wheel_pose, following);
+        let pass = self.check_pass(stamp, cue.pursuit.as_ref(), obstacles, &pose, &wheel_pose);
+        self.last_pass = pass;
+        let mut threat_beyond_m = 0.0;
+        let mut blocked = None;
+        if let (Some(p), Some(pass)) = (cue.pursuit.as_mut(), pass) {
+            *p = p.shifted(pass.shift_m);
+            threat_beyond_m = pass.checked_to_m;
+            // Depths are from the camera, the path's distances from the axle.
+            blocked = pass.blocked_at_m.map(|x| Threat {
+                distance_m: (x - self.camera_forward_m).max(0.0),
+                may_pivot: true,
+            });
+        }
+        let threat = self
+            .threat(line, report, last_command, threat_beyond_m)
+            .map(|t| Threat {
+                may_pivot: pass.is_none(),
+                ..t
+            });
         Cues {
             stamp,
             line: cue,
-            threat: self.threat(line, report, last_command),
+            threat: match (blocked, threat) {
+                (Some(a), Some(b)) if b.distance_m < a.distance_m => Some(b),
+                (Some(a), _) => Some(a),
+                (None, t) => t,
+            },
             gap_side: report.gap.wider_side(),
             pose,
         }
+    }
+
+    /// Passing with clearance along the pursued line, when it is on and both memories
+    /// are kept; otherwise (and while recovering) back on the line.
+    fn check_pass(
+        &mut self,
+        now: Stamp,
+        pursuit: Option<&Pursuit>,
+        obstacles: Option<&ObstacleMemory>,
+        pose: &Pose2,
+        wheel_pose: &Pose2,
+    ) -> Option<Pass> {
+        let a = &self.p.avoidance;
+        let (Some(_), Some(obstacles)) = (pursuit, obstacles.filter(|_| a.pass_clearance_m > 0.0))
+        else {
+            self.clearance.reset();
+            return None;
+        };
+        let g = PassGeometry {
+            half_length_m: 0.5 * self.robot.footprint_length_m,
+            half_width_m: self.robot.half_width_m(),
+            clearance_m: a.pass_clearance_m,
+            max_shift_m: a.pass_max_shift_m,
+        };
+        self.clearance
+            .check(now, &self.memory, wheel_pose, obstacles, pose, &g)
     }
 
     /// `method = memory`: the line memory, updated with this frame's line points while
@@ -210,12 +297,14 @@ impl CueBuilder {
     /// where the robot is going. With `path_along_line` and a near blob, the obstacle
     /// must also reach the followed line's path: coming out of a corner the arc of a
     /// correcting command sweeps over a box 0.29 m beside the outgoing segment that the
-    /// line itself passes clear of.
+    /// line itself passes clear of. Obstacles within `beyond_m` of the axle are left
+    /// out: the clearance check has judged them.
     pub fn threat(
         &self,
         line: &LineObservation,
         report: &ObstacleReport,
         last_command: &WheelCommand,
+        beyond_m: f64,
     ) -> Option<Threat> {
         let c = last_command;
         // A robot spinning in place, pivoting or stopped drives into nothing.
@@ -237,7 +326,7 @@ impl CueBuilder {
             .iter()
             .filter(|o| {
                 let z = o.distance_m as f64;
-                if !z.is_finite() {
+                if !z.is_finite() || z + self.camera_forward_m <= beyond_m {
                     return false;
                 }
                 // Past the resume clearance an obstacle changes nothing; nearer, the
@@ -260,7 +349,10 @@ impl CueBuilder {
             .fold(None, |best: Option<f64>, d| {
                 Some(best.map_or(d, |b| b.min(d)))
             })
-            .map(|distance_m| Threat { distance_m })
+            .map(|distance_m| Threat {
+                distance_m,
+                may_pivot: true,
+            })
     }
 }
 

@@ -106,6 +106,10 @@ impl LineCue {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Threat {
     pub distance_m: f64,
+    /// The threat may make P1 pivot (within `d_near_m`). False for what the image
+    /// test finds beyond the path that passing with clearance has checked: P1 then
+    /// only slows, until the robot is near enough to know the path there.
+    pub may_pivot: bool,
 }
 
 /// The tightest arc the forward search drives, 1/m (radius 0.5 m): the last command
@@ -337,7 +341,7 @@ impl DecisionLayer {
                 events.push(Event::AvoidStarted {
                     t_s: secs(now),
                     distance_m: d,
-                    pivot: d <= a.d_near_m,
+                    pivot: d <= a.d_near_m && cues.threat.is_some_and(|t| t.may_pivot),
                 });
             }
             Some(mut st) => {
@@ -376,7 +380,9 @@ impl DecisionLayer {
         } else {
             gap_left
         };
-        let near = d.is_some_and(|d| d <= a.d_near_m);
+        let near = cues
+            .threat
+            .is_some_and(|t| t.may_pivot && t.distance_m <= a.d_near_m);
         let cooling = self.pivot_cooldown_until.is_some_and(|t| now < t);
         match st.pivot_since {
             None if near && !cooling => st.pivot_since = Some(now),
@@ -398,6 +404,19 @@ impl DecisionLayer {
             Plan {
                 command: twist(0.0, sign * a.pivot_turn, lim),
                 behaviour: Behaviour::AvoidPivot,
+            }
+        } else if let Some(p) = cues.line.pursuit.as_ref() {
+            // With the line remembered, slow and pursue it (moved past what the
+            // obstacle memory holds, `clearance.rs`): a PD term on the image centroid
+            // cuts a curve, and a box inside it is where such a cut goes.
+            Plan {
+                command: pursuit_command(
+                    &self.p.line_following,
+                    &self.p.robot,
+                    p,
+                    a.warn_speed_scale,
+                ),
+                behaviour: Behaviour::AvoidWarn,
             }
         } else {
             // Slow, steer toward the larger gap; keep the line's PD term while it is in

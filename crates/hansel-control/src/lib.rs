@@ -15,6 +15,7 @@
 //! The controller depends on perception and odometry, never on the simulator: it
 //! builds for the robot.
 
+pub mod clearance;
 pub mod controller;
 pub mod cues;
 pub mod dead_reckoning;

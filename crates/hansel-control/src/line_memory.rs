@@ -55,6 +55,9 @@ pub struct Pursuit {
     pub curvature: f64,
     /// The target is the end of what is remembered, nearer than the look-ahead.
     pub end: bool,
+    /// How far the target was moved to the left of the remembered line to pass an
+    /// obstacle with clearance, metres (negative: to the right).
+    pub shift_m: f64,
 }
 
 /// The remembered line.
@@ -121,14 +124,9 @@ impl LineMemory {
     /// when nothing remembered is that far ahead; `None` when nothing is ahead (or the
     /// end is within `arrive_m`).
     pub fn pursuit(&self, pose: &Pose2, lookahead_m: f64, arrive_m: f64) -> Option<Pursuit> {
-        let inv = pose.inverse();
         let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
         let mut end: Option<([f64; 2], f64)> = None;
-        for p in &self.points {
-            if hansel_core::pose::wrap_angle(p.heading - pose.theta).abs() > SAME_WAY_RAD {
-                continue;
-            }
-            let [x, y] = inv.transform_point(p.xy);
+        for [x, y] in self.same_way(pose) {
             if x <= 0.0 {
                 continue;
             }
@@ -156,7 +154,36 @@ impl LineMemory {
             target,
             curvature: 2.0 * target[1] / d2.max(1e-9),
             end: is_end,
+            shift_m: 0.0,
         })
+    }
+
+    /// The remembered points seen while the robot faced within [`SAME_WAY_RAD`] of its
+    /// heading at `pose`, in the robot frame at `pose` (forward, left), metres.
+    pub fn same_way<'a>(&'a self, pose: &Pose2) -> impl Iterator<Item = [f64; 2]> + 'a {
+        let inv = pose.inverse();
+        let heading = pose.theta;
+        self.points
+            .iter()
+            .filter(move |p| {
+                hansel_core::pose::wrap_angle(p.heading - heading).abs() <= SAME_WAY_RAD
+            })
+            .map(move |p| inv.transform_point(p.xy))
+    }
+}
+
+impl Pursuit {
+    /// The same pursuit toward a target `shift_m` to the left of this one (to the right
+    /// when negative): the path moved sideways to pass an obstacle (`clearance.rs`).
+    pub fn shifted(&self, shift_m: f64) -> Pursuit {
+        let target = [self.target[0], self.target[1] + shift_m];
+        let d2 = target[0] * target[0] + target[1] * target[1];
+        Pursuit {
+            target,
+            curvature: 2.0 * target[1] / d2.max(1e-9),
+            end: self.end,
+            shift_m: self.shift_m + shift_m,
+        }
     }
 }
 

@@ -195,31 +195,52 @@ impl ObstacleMemory {
             0.5 * self.robot.footprint_length_m + margin_m,
             0.5 * self.robot.footprint_width_m + margin_m,
         );
-        let reach = hl.hypot(hw);
-        let (s, c) = pose.theta.sin_cos();
-        let lo = [pose.x - reach, pose.y - reach];
-        let cells = (2.0 * reach / CELL_M).ceil() as usize + 1;
         let mut n = 0;
-        for b in 0..cells {
-            for a in 0..cells {
-                let p = [
-                    lo[0] + (a as f64 + 0.5) * CELL_M,
-                    lo[1] + (b as f64 + 0.5) * CELL_M,
-                ];
-                let Some(k) = self.cell(p) else {
-                    continue;
-                };
-                if !self.occupied(k) {
+        self.occupied_within(pose, [-hl, hl], [-hw, hw], |_| n += 1);
+        n
+    }
+
+    /// Calls `f` with the robot-frame centre (forward, left; metres) of every
+    /// remembered obstacle cell whose centre lies in the rectangle `x` by `y` of the
+    /// robot frame at `pose`.
+    pub fn occupied_within(
+        &self,
+        pose: &Pose2,
+        x: [f64; 2],
+        y: [f64; 2],
+        mut f: impl FnMut([f64; 2]),
+    ) {
+        let (s, c) = pose.theta.sin_cos();
+        // The rectangle's bounding box in the odometry frame, in cells.
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for (fx, fy) in [(x[0], y[0]), (x[0], y[1]), (x[1], y[0]), (x[1], y[1])] {
+            let p = [pose.x + c * fx - s * fy, pose.y + s * fx + c * fy];
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        let n = SIDE as f64;
+        let range = |a: usize| {
+            let i0 = ((lo[a] - self.origin[a]) / CELL_M).floor().clamp(0.0, n) as usize;
+            let i1 = ((hi[a] - self.origin[a]) / CELL_M).ceil().clamp(0.0, n) as usize;
+            i0..i1
+        };
+        for j in range(1) {
+            for i in range(0) {
+                if !self.occupied(j * SIDE + i) {
                     continue;
                 }
-                let (dx, dy) = (p[0] - pose.x, p[1] - pose.y);
+                let (dx, dy) = (
+                    self.origin[0] + (i as f64 + 0.5) * CELL_M - pose.x,
+                    self.origin[1] + (j as f64 + 0.5) * CELL_M - pose.y,
+                );
                 let (fx, fy) = (c * dx + s * dy, -s * dx + c * dy);
-                if fx.abs() <= hl && fy.abs() <= hw {
-                    n += 1;
+                if (x[0]..=x[1]).contains(&fx) && (y[0]..=y[1]).contains(&fy) {
+                    f([fx, fy]);
                 }
             }
         }
-        n
     }
 
     /// The most obstacle cells `cmd` would put under the grown footprint over the
@@ -274,31 +295,42 @@ impl ObstacleMemory {
     }
 }
 
+/// A memory holding the square box of half side `half` at `at` (odometry frame), for
+/// tests of what reads the memory.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) fn memory_with_box(at: [f64; 2], half: f64) -> ObstacleMemory {
+    let mut m = ObstacleMemory::new(
+        &Intrinsics::paper(),
+        &CameraMount::protocol(),
+        RobotParams::jetbot(),
+        100,
+    );
+    m.tick = 1;
+    m.add_box(at, half);
+    m
+}
 
-    fn memory_with_box(at: [f64; 2], half: f64) -> ObstacleMemory {
-        let mut m = ObstacleMemory::new(
-            &Intrinsics::paper(),
-            &CameraMount::protocol(),
-            RobotParams::jetbot(),
-            100,
-        );
-        m.tick = 1;
-        let n = (2.0 * half / CELL_M) as usize;
+#[cfg(test)]
+impl ObstacleMemory {
+    /// Marks the square box of half side `half` at `at` seen this tick.
+    pub(crate) fn add_box(&mut self, at: [f64; 2], half: f64) {
+        let n = (2.0 * half / CELL_M).round() as usize;
         for a in 0..n {
             for b in 0..n {
                 let p = [
-                    at[0] - half + a as f64 * CELL_M,
-                    at[1] - half + b as f64 * CELL_M,
+                    at[0] - half + (a as f64 + 0.5) * CELL_M,
+                    at[1] - half + (b as f64 + 0.5) * CELL_M,
                 ];
-                let k = m.cell(p).unwrap();
-                m.seen[k] = 1;
+                let k = self.cell(p).unwrap();
+                self.seen[k] = self.tick;
             }
         }
-        m
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
 
     #[test]
     fn a_spin_beside_a_box_is_turned_round_or_backed_off() {
@@ -313,10 +345,7 @@ mod tests {
         assert_eq!(g, Guarded::Reversed, "{cmd:?}");
         // A box at the front right corner too: neither turn is clear; back off.
         let mut m = memory_with_box([0.08, 0.12], 0.03);
-        let right = memory_with_box([0.08, -0.12], 0.03);
-        for (a, b) in m.seen.iter_mut().zip(&right.seen) {
-            *a = (*a).max(*b);
-        }
+        m.add_box([0.08, -0.12], 0.03);
         let (cmd, g) = m.guard(&Pose2::IDENTITY, spin_left, 0.01);
         assert_eq!(g, Guarded::BackedOff, "{cmd:?}");
         assert!(cmd.left < 0.0 && cmd.right < 0.0);

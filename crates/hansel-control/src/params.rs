@@ -170,6 +170,16 @@ pub struct AvoidanceParams {
     /// the gaps round with it: beside a box the larger gap flipped side every 0.15 s and
     /// the robot pivoted back and forth in place until the pivot's timeout.
     pub hold_side: bool,
+    /// Pass obstacles beside the followed line with this much clearance beyond the
+    /// footprint, by moving the followed path sideways, and leave P1 quiet while that
+    /// path is clear (`clearance.rs`), metres (0: off, the paper). Needs the line
+    /// memory (`line_following.method = "memory"`) and the obstacle memory
+    /// (`safety.obstacle_memory_s`). Measured on random pairs, not better yet on the
+    /// whole than without (docs/results.md, "Work in progress").
+    pub pass_clearance_m: f64,
+    /// The farthest the path may move off the line to pass, metres (0.06: the line
+    /// stays in the near field's view).
+    pub pass_max_shift_m: f64,
 }
 
 impl Default for AvoidanceParams {
@@ -188,6 +198,8 @@ impl Default for AvoidanceParams {
             pivot_cooldown_s: 1.0,
             release_s: 0.3,
             hold_side: false,
+            pass_clearance_m: 0.0,
+            pass_max_shift_m: 0.06,
         }
     }
 }
@@ -579,6 +591,8 @@ impl ControlParams {
         )?;
         check("avoidance.pivot_cooldown_s", a.pivot_cooldown_s, 0.0, 30.0)?;
         check("avoidance.release_s", a.release_s, 0.0, 30.0)?;
+        check("avoidance.pass_clearance_m", a.pass_clearance_m, 0.0, 0.5)?;
+        check("avoidance.pass_max_shift_m", a.pass_max_shift_m, 0.0, 0.5)?;
         let r = &self.recovery;
         check("recovery.grace_s", r.grace_s, 0.0, 10.0)?;
         check(

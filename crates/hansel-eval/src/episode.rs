@@ -52,6 +52,9 @@ pub struct LineLog {
     pub obstacle_m: Option<f64>,
     pub threat_m: Option<f64>,
     pub obstacle_box_px: Option<[f32; 4]>,
+    /// Passing with clearance, when the profile has it on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pass: Option<hansel_control::clearance::Pass>,
 }
 
 /// A controller event or a world event, in one log.
@@ -155,6 +158,7 @@ impl Episode {
                 obstacle_m: out.diagnostics.obstacle_m,
                 threat_m: out.diagnostics.threat_m,
                 obstacle_box_px: out.diagnostics.obstacle_box_px,
+                pass: out.diagnostics.pass,
             },
         };
         self.last = Some(out);

@@ -151,7 +151,10 @@ impl Script {
         let cues = Cues {
             stamp: stamp(self.next),
             line,
-            threat: self.threat.map(|d| Threat { distance_m: d }),
+            threat: self.threat.map(|d| Threat {
+                distance_m: d,
+                may_pivot: true,
+            }),
             gap_side: self.gap,
             pose: self.pose,
         };
