@@ -403,14 +403,7 @@ mod tests {
         let k = Intrinsics::paper();
         assert_eq!(half_line_px(&k, &m, 0.05), Some(55.0));
         // Half the resolution, half the pixels (and the same field of view).
-        let small = Intrinsics {
-            width: 320,
-            height: 240,
-            fx: 308.5,
-            fy: 308.5,
-            cx: 160.0,
-            cy: 120.0,
-        };
+        let small = Intrinsics::paper().scaled(0.5);
         assert_eq!(half_line_px(&small, &m, 0.05), Some(28.0));
         // A line 8 cm wide.
         assert_eq!(half_line_px(&k, &m, 0.08), Some(88.0));

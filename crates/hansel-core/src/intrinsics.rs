@@ -60,6 +60,20 @@ impl Intrinsics {
         }
     }
 
+    /// The same lens on a sensor of `factor` times the resolution (the same field of
+    /// view): every length in pixels times `factor`, the size rounded. Not the
+    /// half-pixel shift of resampling one given image (OpenCV's `resize`).
+    pub fn scaled(&self, factor: f64) -> Intrinsics {
+        Intrinsics {
+            width: (self.width as f64 * factor).round() as u32,
+            height: (self.height as f64 * factor).round() as u32,
+            fx: self.fx * factor,
+            fy: self.fy * factor,
+            cx: self.cx * factor,
+            cy: self.cy * factor,
+        }
+    }
+
     /// The horizontal field of view these intrinsics give, in degrees.
     pub fn hfov_deg(&self) -> f64 {
         (2.0 * (self.width as f64 / (2.0 * self.fx)).atan()).to_degrees()
@@ -115,6 +129,16 @@ impl Intrinsics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scaled_camera_keeps_its_field_of_view() {
+        let k = Intrinsics::paper();
+        let half = k.scaled(0.5);
+        assert_eq!((half.width, half.height), (320, 240));
+        assert_eq!((half.fx, half.cx, half.cy), (308.5, 160.0, 120.0));
+        assert!((half.hfov_deg() - k.hfov_deg()).abs() < 1e-12);
+        assert_eq!(k.scaled(1.0), k);
+    }
 
     #[test]
     fn eq_focal_as_written_and_the_paper_camera() {

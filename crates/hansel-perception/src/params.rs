@@ -471,14 +471,7 @@ mod tests {
         assert_eq!(p.for_camera(&Intrinsics::paper()), p);
         // Half the focal length: a quarter of the area, half the rows, twice the depth
         // change per row.
-        let half = Intrinsics {
-            width: 320,
-            height: 240,
-            fx: 308.5,
-            fy: 308.5,
-            cx: 160.0,
-            cy: 120.0,
-        };
+        let half = Intrinsics::paper().scaled(0.5);
         let q = p.for_camera(&half);
         assert_eq!(q.confirm_min_area_px, 225);
         assert_eq!(q.near_min_area_px, 125);

@@ -222,41 +222,52 @@ fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// Cyrus-Beck clipping of a ray against half-spaces, each given as (num, denom) =
+/// (d - n . o, n . dir): the entry distance in [NEAR, t_max] and the plane entered,
+/// None where the ray misses or starts inside.
+#[inline(always)]
+fn cyrus_beck(halfspaces: impl Iterator<Item = (f32, f32)>, t_max: f32) -> Option<(f32, usize)> {
+    let (mut t0, mut t1) = (NEAR, t_max);
+    let mut face = usize::MAX;
+    for (k, (num, denom)) in halfspaces.enumerate() {
+        if denom.abs() < 1e-12 {
+            if num < 0.0 {
+                return None;
+            }
+            continue;
+        }
+        let t = num / denom;
+        if denom < 0.0 {
+            if t > t0 {
+                t0 = t;
+                face = k;
+            }
+        } else if t < t1 {
+            t1 = t;
+        }
+        if t0 > t1 {
+            return None;
+        }
+    }
+    if face == usize::MAX {
+        return None; // the camera is inside
+    }
+    Some((t0, face))
+}
+
 /// The nearest hit of a ray with a solid within `t_max`. Per pixel of the primitives
 /// that are not [`ConvexRow`]s: inlined into each target's build of the renderer.
 #[inline(always)]
 fn intersect(solid: &Solid, o: [f32; 3], d: [f32; 3], t_max: f32) -> Option<Hit> {
     match solid {
         Solid::Convex { planes } => {
-            // Cyrus-Beck clipping of the ray against the half-spaces.
-            let (mut t0, mut t1) = (NEAR, t_max);
-            let mut face = usize::MAX;
-            for (k, p) in planes.iter().enumerate() {
-                let n = [p[0], p[1], p[2]];
-                let denom = dot3(n, d);
-                let num = p[3] - dot3(n, o);
-                if denom.abs() < 1e-12 {
-                    if num < 0.0 {
-                        return None;
-                    }
-                    continue;
-                }
-                let t = num / denom;
-                if denom < 0.0 {
-                    if t > t0 {
-                        t0 = t;
-                        face = k;
-                    }
-                } else if t < t1 {
-                    t1 = t;
-                }
-                if t0 > t1 {
-                    return None;
-                }
-            }
-            if face == usize::MAX {
-                return None; // the camera is inside
-            }
+            let (t0, face) = cyrus_beck(
+                planes.iter().map(|p| {
+                    let n = [p[0], p[1], p[2]];
+                    (p[3] - dot3(n, o), dot3(n, d))
+                }),
+                t_max,
+            )?;
             let p = planes[face];
             Some(Hit {
                 t: t0,
@@ -365,32 +376,12 @@ impl ConvexRow {
     /// [`intersect`]).
     #[inline]
     fn intersect(&self, uf: f32, t_max: f32) -> Option<Hit> {
-        let (mut t0, mut t1) = (NEAR, t_max);
-        let mut face = usize::MAX;
-        for (k, &[num, a, b]) in self.coef[..self.len].iter().enumerate() {
-            let denom = a + uf * b;
-            if denom.abs() < 1e-12 {
-                if num < 0.0 {
-                    return None;
-                }
-                continue;
-            }
-            let t = num / denom;
-            if denom < 0.0 {
-                if t > t0 {
-                    t0 = t;
-                    face = k;
-                }
-            } else if t < t1 {
-                t1 = t;
-            }
-            if t0 > t1 {
-                return None;
-            }
-        }
-        if face == usize::MAX {
-            return None; // the camera is inside
-        }
+        let (t0, face) = cyrus_beck(
+            self.coef[..self.len]
+                .iter()
+                .map(|&[num, a, b]| (num, a + uf * b)),
+            t_max,
+        )?;
         Some(Hit {
             t: t0,
             normal: self.normal[face],

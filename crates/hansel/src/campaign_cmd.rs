@@ -8,21 +8,46 @@ use hansel_eval::report::write_report;
 use hansel_eval::{rebuild, run_campaign, CampaignSpec, Progress, RandomSpec, RunConfig, Shard};
 use hansel_sim::FaultKind;
 
+#[derive(clap::Args)]
 pub struct CampaignArgs {
-    pub protocol: String,
-    pub profile: String,
-    pub episodes: usize,
-    pub seed: u64,
-    pub courses: Vec<String>,
-    pub worlds: Vec<String>,
-    pub threads: usize,
-    pub shard: Option<String>,
-    pub resume: bool,
-    /// `--random N`, `--gen-seed S`, `--family F`.
-    pub random: Option<usize>,
-    pub gen_seed: Option<u64>,
-    pub family: Option<String>,
-    pub out: PathBuf,
+    /// Fault protocol: paper, gap, kidnap, obstacle.
+    #[arg(long, default_value = "paper")]
+    protocol: String,
+    /// Controller profile: paper, tuned, naive, or a profile file.
+    #[arg(long, default_value = "tuned")]
+    profile: String,
+    #[arg(long, default_value_t = 120)]
+    episodes: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Courses (names or files), comma-separated; default all built-in.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    courses: Vec<String>,
+    /// Worlds (names or files), comma-separated; default all built-in.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    worlds: Vec<String>,
+    /// Worker threads (0 = one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Run only the slice I/N of the episodes (index mod N = I).
+    #[arg(long)]
+    shard: Option<String>,
+    /// Continue the campaign already in --out.
+    #[arg(long)]
+    resume: bool,
+    /// A random campaign on N generated course/world pairs (PROTOCOL.md section
+    /// 7), written to OUT/gen/; episode i runs on pair i mod N. Needs --gen-seed.
+    #[arg(long, value_name = "N")]
+    random: Option<usize>,
+    /// The generator seed of --random.
+    #[arg(long)]
+    gen_seed: Option<u64>,
+    /// With --random: all (families cycled over the pairs), smooth, polygon or
+    /// mixed.
+    #[arg(long)]
+    family: Option<String>,
+    #[arg(long)]
+    out: PathBuf,
 }
 
 fn clock(s: f64) -> String {

@@ -93,46 +93,7 @@ enum Cmd {
     /// and 6): OUT/episodes.jsonl (appended as episodes finish), OUT/results.json,
     /// OUT/report.md and OUT/report.html. With no options but --out: protocol paper,
     /// profile tuned, 120 episodes over the three courses and both worlds.
-    Campaign {
-        /// Fault protocol: paper, gap, kidnap, obstacle.
-        #[arg(long, default_value = "paper")]
-        protocol: String,
-        /// Controller profile: paper, tuned, naive, or a profile file.
-        #[arg(long, default_value = "tuned")]
-        profile: String,
-        #[arg(long, default_value_t = 120)]
-        episodes: usize,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Courses (names or files), comma-separated; default all built-in.
-        #[arg(long, value_delimiter = ',', num_args = 1..)]
-        courses: Vec<String>,
-        /// Worlds (names or files), comma-separated; default all built-in.
-        #[arg(long, value_delimiter = ',', num_args = 1..)]
-        worlds: Vec<String>,
-        /// Worker threads (0 = one per core). Results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// Run only the slice I/N of the episodes (index mod N = I).
-        #[arg(long)]
-        shard: Option<String>,
-        /// Continue the campaign already in --out.
-        #[arg(long)]
-        resume: bool,
-        /// A random campaign on N generated course/world pairs (PROTOCOL.md section
-        /// 7), written to OUT/gen/; episode i runs on pair i mod N. Needs --gen-seed.
-        #[arg(long, value_name = "N")]
-        random: Option<usize>,
-        /// The generator seed of --random.
-        #[arg(long)]
-        gen_seed: Option<u64>,
-        /// With --random: all (families cycled over the pairs), smooth, polygon or
-        /// mixed.
-        #[arg(long)]
-        family: Option<String>,
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Campaign(campaign_cmd::CampaignArgs),
     /// Rebuilds a campaign's results.json and reports from its episodes.jsonl alone;
     /// with --merge, merges the directories of a campaign's shards into --out.
     Report {
@@ -261,35 +222,7 @@ fn main() -> Result<()> {
         Cmd::Detect(a) => detect_cmd::detect(&a),
         Cmd::Params { profile } => run_cmd::params(&profile),
         Cmd::Gen(c) => gen_cmd::run(c),
-        Cmd::Campaign {
-            protocol,
-            profile,
-            episodes,
-            seed,
-            courses,
-            worlds,
-            threads,
-            shard,
-            resume,
-            random,
-            gen_seed,
-            family,
-            out,
-        } => campaign_cmd::campaign(campaign_cmd::CampaignArgs {
-            protocol,
-            profile,
-            episodes,
-            seed,
-            courses,
-            worlds,
-            threads,
-            shard,
-            resume,
-            random,
-            gen_seed,
-            family,
-            out,
-        }),
+        Cmd::Campaign(a) => campaign_cmd::campaign(a),
         Cmd::Report { dirs, merge, out } => campaign_cmd::report(dirs, merge, out),
         Cmd::Vo(VoCmd::TwoView {
             a,

@@ -43,14 +43,7 @@ fn follow(k: Intrinsics, seconds: f64) -> (f64, f64, usize) {
 fn half_and_double_resolution_cameras_follow_the_oval() {
     // The protocol's 54.8 deg camera at 320 x 240, and at 1280 x 720 (16:9: the same
     // horizontal view, less of the floor near the robot).
-    let small = Intrinsics {
-        width: 320,
-        height: 240,
-        fx: 308.5,
-        fy: 308.5,
-        cx: 160.0,
-        cy: 120.0,
-    };
+    let small = Intrinsics::paper().scaled(0.5);
     let wide = Intrinsics {
         width: 1280,
         height: 720,
