@@ -20,6 +20,7 @@ use crate::cues::{Analyzed, CueBuilder};
 use crate::dead_reckoning::{self, WheelOdometry};
 use crate::decision::{Cues, DecisionLayer, Phase};
 use crate::events::{secs, Behaviour, Event};
+use crate::kidnap::{KidnapDetector, ViewCounts};
 use crate::obstacle_memory::{Guarded, ObstacleMemory};
 use crate::params::ControlParams;
 use crate::ControlError;
@@ -68,6 +69,8 @@ pub struct Diagnostics {
     pub obstacle_m: Option<f64>,
     pub threat_m: Option<f64>,
     pub vo_updated: bool,
+    /// The VO step's corners, matches against its reference frame and inliers.
+    pub vo_counts: [usize; 3],
     pub vo_pose: Pose2,
     pub crumbs: usize,
     pub mode: Option<&'static str>,
@@ -118,6 +121,18 @@ pub struct Controller {
     /// Obstacles seen in the last seconds, and the guard on turns and drives
     /// (`safety.obstacle_memory_s`; none: off).
     obstacles: Option<ObstacleMemory>,
+    /// Kidnap detection (`[kidnap]`).
+    kidnap: KidnapDetector,
+}
+
+/// What the odometry stage found this tick.
+struct OdometryTick {
+    /// The VO updated the pose.
+    updated: bool,
+    /// The VO step's corners, matches against its reference, inliers.
+    counts: [usize; 3],
+    /// The view changed more than the robot's motion explains (kidnap.rs).
+    kidnapped: bool,
 }
 
 /// What Monitor decided about a frame it lets through.
@@ -158,6 +173,7 @@ impl Controller {
                 let ticks = params.safety.obstacle_memory_s / hansel_core::CONTROL_PERIOD.as_secs();
                 ObstacleMemory::new(&k, &mount, params.robot, ticks.ceil() as u32)
             }),
+            kidnap: KidnapDetector::default(),
             k,
             params,
         })
@@ -215,7 +231,18 @@ impl Controller {
             Ok(l) => l,
             Err(reason) => return self.safe_stop(now, reason, events, diag),
         };
-        let vo_updated = self.odometry(frame, monitored.interval_s);
+        let odo = self.odometry(frame, monitored.interval_s);
+        diag.vo_counts = odo.counts;
+        if odo.kidnapped {
+            // Nothing recorded in the odometry's frame holds any more.
+            events.push(Event::KidnapDetected { t_s: now.as_secs() });
+            self.line_map.clear();
+            if let Some(m) = self.obstacles.as_mut() {
+                m.clear();
+            }
+            self.cues.forget();
+            self.decision.pose_unknown(now, &mut events);
+        }
         if let Some(m) = self.obstacles.as_mut() {
             m.observe(frame, &self.pose);
         }
@@ -256,7 +283,7 @@ impl Controller {
         };
         self.last_command = command;
         probe.stage_done(TickStage::Plan);
-        self.diagnose(&mut diag, &line, &cues, vo_updated);
+        self.diagnose(&mut diag, &line, &cues, odo.updated);
         TickOutput {
             command,
             behaviour,
@@ -321,14 +348,26 @@ impl Controller {
 
     /// The VO step and the controller's pose: the VO's alone (the paper), or with
     /// `dead_reckoning` the VO's motion where it updated and agrees with the wheels,
-    /// the wheels' otherwise. Returns whether the VO updated.
-    fn odometry(&mut self, frame: &RgbdFrame, interval_s: f64) -> bool {
+    /// the wheels' otherwise; and the kidnap test on the VO's view.
+    fn odometry(&mut self, frame: &RgbdFrame, interval_s: f64) -> OdometryTick {
         // The wheels drove the last command over the interval (dead_reckoning.rs).
         let wheels = self.wheels.advance(&self.last_command, interval_s);
         self.wheel_pose = self.wheel_pose.compose(&wheels);
         let dr = &self.params.dead_reckoning;
+        let mut counts = [0; 3];
+        let mut kidnapped = false;
         let (updated, vo_motion) = match self.vo.step(frame) {
             Ok(step) => {
+                counts = [step.features, step.matches, step.inliers];
+                let view = ViewCounts {
+                    corners: step.features,
+                    matches: step.matches,
+                    inliers: step.inliers,
+                };
+                let half_fov = (self.k.width as f64 / (2.0 * self.k.fx)).atan();
+                kidnapped = self
+                    .kidnap
+                    .observe(&self.params.kidnap, view, wheels.theta, half_fov);
                 let updated = matches!(step.outcome, StepOutcome::Updated(_));
                 let motion = self.vo_prev.map(|p| p.inverse().compose(&step.robot));
                 self.vo_prev = Some(step.robot);
@@ -344,7 +383,11 @@ impl Controller {
                 .pose
                 .compose(&dead_reckoning::fuse(vo_motion, wheels, dr));
         }
-        updated
+        OdometryTick {
+            updated,
+            counts,
+            kidnapped,
+        }
     }
 
     fn diagnose(&self, d: &mut Diagnostics, line: &LineObservation, cues: &Cues, vo: bool) {
@@ -397,6 +440,7 @@ fn guarded_behaviour(b: Behaviour) -> bool {
         Behaviour::Spin
             | Behaviour::Forward
             | Behaviour::Navigate
+            | Behaviour::Approach
             | Behaviour::AlignCrumb
             | Behaviour::Corner
             | Behaviour::Grace

@@ -87,6 +87,8 @@ pub struct CueBuilder {
     /// The camera's optical centre ahead of the axle, metres (obstacle depths are
     /// from it).
     camera_forward_m: f64,
+    /// The nearest floor the camera sees, ahead of the axle, metres (the bottom row).
+    nearest_floor_m: f64,
     /// Passing with clearance (`avoidance.pass_clearance_m`), and its last finding.
     clearance: Clearance,
     last_pass: Option<Pass>,
@@ -120,9 +122,20 @@ impl CueBuilder {
             corner_exit: None,
             memory: LineMemory::new(),
             camera_forward_m: mount.forward_m,
+            nearest_floor_m: mount
+                .floor_point(k, k.cx, k.height as f64 - 1.0)
+                .map_or(0.0, |p| p[0].max(0.0)),
             clearance: Clearance::default(),
             last_pass: None,
         }
+    }
+
+    /// Forgets what was recorded in the odometry's frame or from the last views (after
+    /// a kidnap): the remembered line and the corner ahead.
+    pub fn forget(&mut self) {
+        self.memory.clear();
+        self.near_continued = true;
+        self.corner_exit = None;
     }
 
     /// The remembered line.
@@ -267,7 +280,23 @@ impl CueBuilder {
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
             exit,
             pursuit: None,
+            approach: self.approach(line),
         }
+    }
+
+    /// Where to drive to reach a line too far away to confirm (`approach_max_m`): the
+    /// foot of the perpendicular from the axle to the near blob's floor fit, or, where
+    /// that lies behind the nearest floor the camera sees, the line's point there.
+    fn approach(&self, line: &LineObservation) -> Option<[f64; 2]> {
+        let r = &self.p.recovery;
+        let floor = line.near_line.and_then(|n| n.floor)?;
+        let d = floor.distance_from_robot_m();
+        if r.approach_max_m <= 0.0 || d <= r.confirm_max_line_offset_m || d > r.approach_max_m {
+            return None;
+        }
+        let (a, s) = (floor.lateral_m, floor.slope);
+        let x = (-a * s / (1.0 + s * s)).max(self.nearest_floor_m);
+        Some([x, floor.lateral_at(x)])
     }
 
     /// The confirmation's alignment conditions: the near blob's line runs along the

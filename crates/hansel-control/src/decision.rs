@@ -85,6 +85,9 @@ pub struct LineCue {
     /// `line_following.method = memory`: where pure pursuit on the remembered line
     /// steers (none: nothing remembered ahead, or the other method).
     pub pursuit: Option<Pursuit>,
+    /// `recovery.approach_max_m`: the near blob's line lies too far to confirm but
+    /// within reach; the point to drive to, robot frame (x forward, y left), metres.
+    pub approach: Option<[f64; 2]>,
 }
 
 impl LineCue {
@@ -96,6 +99,7 @@ impl LineCue {
             candidate: false,
             exit: None,
             pursuit: None,
+            approach: None,
         }
     }
     pub fn visible(&self) -> bool {
@@ -187,6 +191,9 @@ pub struct DecisionLayer {
     heading_at_loss: Option<f64>,
     /// The line has been followed at least once.
     followed_once: bool,
+    /// The line has been followed since the last detected kidnap: the heading it was
+    /// followed at means something in the odometry's frame.
+    followed_since_kidnap: bool,
     /// The side of the corner the last near blob showed (its `exit`), if any.
     corner_side: Option<Side>,
     /// `corner_side` when the line went out of view: the side the course turns to.
@@ -228,6 +235,7 @@ impl DecisionLayer {
             last_tick: None,
             heading_at_loss: None,
             followed_once: false,
+            followed_since_kidnap: true,
             corner_side: None,
             corner_at_loss: None,
             swept_s: 0.0,
@@ -242,6 +250,20 @@ impl DecisionLayer {
     /// Searching for the line at the start (`acquire_heading_limit_deg`).
     fn acquiring(&self) -> bool {
         !self.followed_once && self.p.recovery.acquire_heading_limit_deg > 0.0
+    }
+
+    /// A kidnap was detected (kidnap.rs): the pose is unknown. The heading the line was
+    /// followed at no longer says which way it runs, until the line is followed
+    /// again; a Stage 2 run toward a breadcrumb (dropped with the rest of the
+    /// odometry's frame) gives way to Stage 1 of the same cycle.
+    pub fn pose_unknown(&mut self, now: Stamp, events: &mut Vec<Event>) {
+        self.heading_at_loss = None;
+        self.corner_at_loss = None;
+        self.corner_side = None;
+        self.followed_since_kidnap = false;
+        if let Phase::Stage2 { cycle, .. } | Phase::AlignCrumb { cycle, .. } = self.phase {
+            self.start_stage1(cycle, now, events);
+        }
     }
 
     pub fn phase(&self) -> Phase {
@@ -316,7 +338,8 @@ impl DecisionLayer {
         } else if self.lost_since.is_none() {
             self.lost_since = Some(cues.stamp);
             if self.phase == Phase::Following && !self.acquiring() {
-                self.heading_at_loss = self.followed_once.then_some(cues.pose.theta);
+                self.heading_at_loss =
+                    (self.followed_once && self.followed_since_kidnap).then_some(cues.pose.theta);
                 self.corner_at_loss = self.corner_side;
                 events.push(Event::GraceStarted {
                     t_s: secs(cues.stamp),
@@ -447,6 +470,7 @@ impl DecisionLayer {
         let cmd = pd_command(lf, e, self.e_prev, scale);
         self.e_prev = e;
         self.followed_once = true;
+        self.followed_since_kidnap |= !far;
         self.last_seen_right = e > 0.0;
         self.last_follow = cmd;
         Some(Plan {
@@ -483,6 +507,7 @@ impl DecisionLayer {
         if visible {
             self.followed_once = true;
         }
+        self.followed_since_kidnap |= near;
         self.last_follow = cmd;
         self.pursued_at = Some(cues.stamp);
         Plan {
@@ -841,8 +866,29 @@ impl DecisionLayer {
                 *spun_s += dt;
             }
         };
+        let approach = cues
+            .line
+            .approach
+            .filter(|_| r.approach_max_m > 0.0 && !self.reversed(cues));
+        let far_approach = cues.line.error.filter(|_| {
+            r.approach_max_m > 0.0 && cues.line.source == LineSource::Far && !self.reversed(cues)
+        });
         let (command, behaviour) = if count > 0 && r.hold_on_candidate {
             (WheelCommand::STOP, Behaviour::Confirming)
+        } else if let Some([x, y]) = approach {
+            // Toward the line's nearest point in view, steered by the view alone; the
+            // time counts against T_spin, so an approach cannot run on.
+            spun_s += dt;
+            let (cmd, _) = drive_to(r, &Pose2::IDENTITY, &Pose2::new(x, y, 0.0));
+            (cmd, Behaviour::Approach)
+        } else if let Some(e) = far_approach {
+            // Only the far field shows it: steer on it as P2 does on the far mask,
+            // until the near field holds it.
+            spun_s += dt;
+            let lf = &self.p.line_following;
+            let cmd = pd_command(lf, e, self.e_prev, lf.far_speed_scale);
+            self.e_prev = e;
+            (cmd, Behaviour::Approach)
         } else if cues.line.candidate && r.hold_on_candidate && !self.reversed(cues) {
             turn(&mut spun_s, &mut self.swept_s);
             (

@@ -33,6 +33,8 @@ pub enum Behaviour {
     Forward,
     /// P3 Stage 1: spin in place and search.
     Spin,
+    /// P3 Stage 1 (`approach_max_m`): driving to a line seen too far away to confirm.
+    Approach,
     /// P3 Stage 1: holding still while frames confirm a candidate.
     Confirming,
     /// Stabilisation hold after a confirmation.
@@ -71,6 +73,11 @@ pub enum Event {
     LineLost {
         t_s: f64,
         pose: Pose2,
+    },
+    /// The view changed more than the robot's own motion explains (`[kidnap]`): the
+    /// pose is unknown, and what was recorded in the odometry's frame is dropped.
+    KidnapDetected {
+        t_s: f64,
     },
     /// The forward search starts (`forward_search_m`), along an arc of this curvature.
     ForwardStarted {
@@ -162,6 +169,7 @@ impl Event {
             | Event::LineLost { t_s, .. }
             | Event::ForwardStarted { t_s, .. }
             | Event::ForwardEnded { t_s }
+            | Event::KidnapDetected { t_s }
             | Event::Stage1Started { t_s, .. }
             | Event::Stage1Timeout { t_s, .. }
             | Event::Stage2Started { t_s, .. }

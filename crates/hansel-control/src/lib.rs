@@ -22,6 +22,7 @@ pub mod dead_reckoning;
 pub mod decision;
 pub mod error;
 pub mod events;
+pub mod kidnap;
 pub mod line_following;
 pub mod line_memory;
 pub mod navigation;

@@ -315,6 +315,12 @@ pub struct RecoveryParams {
     /// line already driven. 0 = off (the paper: Stage 1 at once).
     pub forward_search_m: f64,
     pub forward_speed_scale: f64,
+    /// The approach (hansel's, issue 16): in Stage 1, a line seen on the floor further
+    /// than `confirm_max_line_offset_m` and at most this far (metres, from its floor
+    /// fit) is driven to, its nearest point in view, by the view alone (no pose);
+    /// then the spin resumes beside it and confirms it. 0 = off: a spin in place never
+    /// confirms a line it stands too far from.
+    pub approach_max_m: f64,
 }
 
 impl Default for RecoveryParams {
@@ -354,6 +360,7 @@ impl Default for RecoveryParams {
             acquire_frames: 2,
             forward_search_m: 0.0,
             forward_speed_scale: 0.5,
+            approach_max_m: 0.0,
         }
     }
 }
@@ -417,6 +424,7 @@ pub struct ControlParams {
     pub perception: PerceptionParams,
     pub odometry: VoParams,
     pub dead_reckoning: crate::dead_reckoning::DeadReckoningParams,
+    pub kidnap: crate::kidnap::KidnapParams,
 }
 
 impl Default for ControlParams {
@@ -432,6 +440,7 @@ impl Default for ControlParams {
             perception: PerceptionParams::default(),
             odometry: VoParams::default(),
             dead_reckoning: Default::default(),
+            kidnap: Default::default(),
         }
     }
 }
@@ -524,6 +533,15 @@ impl ControlParams {
             0.0,
             180.0,
         )?;
+        let k = &self.kidnap;
+        check(
+            "kidnap.min_tracked_inliers",
+            k.min_tracked_inliers as f64,
+            1.0,
+            1e5,
+        )?;
+        check("kidnap.max_match_ratio", k.max_match_ratio, 0.0, 1.0)?;
+        check("kidnap.min_corner_ratio", k.min_corner_ratio, 0.0, 1.0)?;
         let l = &self.line_following;
         check("line_following.kp", l.kp, 0.0, 10.0)?;
         check("line_following.kd", l.kd, 0.0, 10.0)?;
@@ -626,6 +644,7 @@ impl ControlParams {
         )?;
         check("recovery.sweep_deg", r.sweep_deg, 0.0, 90.0)?;
         check("recovery.forward_search_m", r.forward_search_m, 0.0, 5.0)?;
+        check("recovery.approach_max_m", r.approach_max_m, 0.0, 5.0)?;
         check(
             "recovery.forward_speed_scale",
             r.forward_speed_scale,

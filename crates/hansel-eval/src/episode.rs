@@ -37,6 +37,9 @@ pub struct TickRecord {
     /// What the line tracker gave the decision layer this tick.
     #[serde(default)]
     pub line: LineLog,
+    /// The VO step's corners, matches and inliers.
+    #[serde(default)]
+    pub vo_counts: [usize; 3],
 }
 
 /// The line cue of a tick, for logs.
@@ -160,6 +163,7 @@ impl Episode {
                 obstacle_box_px: out.diagnostics.obstacle_box_px,
                 pass: out.diagnostics.pass,
             },
+            vo_counts: out.diagnostics.vo_counts,
         };
         self.last = Some(out);
         rec

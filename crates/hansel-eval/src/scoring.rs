@@ -213,6 +213,10 @@ pub struct Score {
     /// Largest robot-to-line distance between loss and outcome, metres.
     pub max_excursion_m: f64,
     pub collision_with: Option<String>,
+    /// The controller's kidnap detections (`[kidnap]`) until the outcome, and the
+    /// first one's time: against `onset_s` of a `kidnap` fault, a true detection.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kidnaps_detected_s: Vec<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -271,6 +275,7 @@ impl Scorer {
                 followup_collisions: 0,
                 max_excursion_m: 0.0,
                 collision_with: None,
+                kidnaps_detected_s: Vec::new(),
             },
         }
     }
@@ -391,6 +396,9 @@ impl Scorer {
 
     fn controller_event(&mut self, ev: &Event, rec: &TickRecord) {
         match (self.phase, ev) {
+            (Phase::BeforeLoss | Phase::Recovering, Event::KidnapDetected { t_s }) => {
+                self.score.kidnaps_detected_s.push(*t_s);
+            }
             (Phase::BeforeLoss, Event::LineLost { t_s, .. }) => {
                 self.score.loss_s = Some(*t_s);
                 if self.score.onset_s.is_some() {

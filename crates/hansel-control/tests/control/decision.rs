@@ -43,6 +43,7 @@ fn line(e: f64) -> LineCue {
         candidate: true,
         exit: None,
         pursuit: None,
+        approach: None,
     }
 }
 
@@ -61,6 +62,7 @@ fn seen() -> LineCue {
         candidate: false,
         exit: None,
         pursuit: None,
+        approach: None,
     }
 }
 
@@ -73,6 +75,7 @@ fn candidate() -> LineCue {
         candidate: true,
         exit: None,
         pursuit: None,
+        approach: None,
     }
 }
 
@@ -84,6 +87,7 @@ fn far(e: f64) -> LineCue {
         candidate: false,
         exit: None,
         pursuit: None,
+        approach: None,
     }
 }
 
@@ -1431,4 +1435,58 @@ fn the_forward_search_drives_on_then_hands_over_to_stage2() {
             .iter()
             .all(|t| t.behaviour() == Behaviour::Forward));
     }
+}
+
+// ---- issue 16: kidnap detection and the approach
+
+#[test]
+fn after_a_kidnap_the_stale_heading_no_longer_refuses_the_line() {
+    let mut s = Script::load("tuned");
+    assert!(s.p().recovery.reject_reversed);
+    s.follow_then_lose(0.0);
+    // The odometry says the robot faces back along the line it followed: refused.
+    s.pose = Pose2::new(0.0, 0.0, PI);
+    let n = s.p().recovery.n_confirm as usize;
+    for t in s.run(n + 2, confirming()) {
+        assert!(!t.has(|e| matches!(e, Event::Reacquired { .. })), "{t:?}");
+    }
+    // A kidnap was detected: that heading means nothing any more.
+    let mut events = Vec::new();
+    s.d.pose_unknown(stamp(s.next), &mut events);
+    let t = s.run_until(confirming(), n + 1, |e| {
+        matches!(e, Event::Reacquired { .. })
+    });
+    assert!(t.k < s.next);
+}
+
+#[test]
+fn a_line_too_far_to_confirm_is_approached_then_confirmed() {
+    let mut p = profile("tuned");
+    p.recovery.approach_max_m = 1.0;
+    let mut s = Script::new(p);
+    s.follow_then_lose(0.0);
+    // Seen on the floor 0.6 m ahead and 0.3 m to the left: drive there, turning left.
+    let near = LineCue {
+        approach: Some([0.6, 0.3]),
+        ..candidate()
+    };
+    let t = s.tick(near);
+    assert_eq!(t.behaviour(), Behaviour::Approach, "{t:?}");
+    assert!(t.command().right > t.command().left, "{t:?}");
+    // Only the far field shows it, right of centre: steer right toward it, forward.
+    let t = s.tick(far(0.3));
+    assert_eq!(t.behaviour(), Behaviour::Approach, "{t:?}");
+    assert!(
+        t.command().left > t.command().right && t.command().left > 0.0,
+        "{t:?}"
+    );
+    // Beside it, the confirmation as in any Stage 1.
+    let n = s.p().recovery.n_confirm as usize;
+    s.run_until(confirming(), n + 1, |e| {
+        matches!(e, Event::Reacquired { stage: 1, .. })
+    });
+    // Off (the built-in profiles): the same cue only slows the spin.
+    let mut s = Script::load("tuned");
+    s.follow_then_lose(0.0);
+    assert_eq!(s.tick(near).behaviour(), Behaviour::Spin);
 }

@@ -115,6 +115,7 @@ impl Log {
                 ..self.truth.clone()
             },
             line: Default::default(),
+            vo_counts: [0; 3],
         };
         self.scorer.observe(&rec, &events);
         self.t = ((self.t + 0.05) * 20.0).round() / 20.0;
