@@ -13,3 +13,15 @@ pub enum ControlError {
     #[error(transparent)]
     Core(#[from] hansel_core::CoreError),
 }
+
+impl ControlError {
+    /// The message without its kind's prefix, to be placed after a file's name.
+    pub fn detail(&self) -> String {
+        match self {
+            ControlError::Param(m) | ControlError::Core(hansel_core::CoreError::Param(m)) => {
+                m.clone()
+            }
+            e => e.to_string(),
+        }
+    }
+}

@@ -460,7 +460,8 @@ fn check(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), ControlError> {
         Ok(())
     } else {
         Err(ControlError::Param(format!(
-            "{name} = {v}: must be in [{lo}, {hi}]"
+            "{name} = {}: must be in [{lo}, {hi}]",
+            hansel_core::Shown(v)
         )))
     }
 }
@@ -503,7 +504,7 @@ impl ControlParams {
         let p: ControlParams =
             toml::from_str(text).map_err(|e| ControlError::Param(format!("{file}: {e}")))?;
         p.validate()
-            .map_err(|e| ControlError::Param(format!("{file}: {e}")))?;
+            .map_err(|e| ControlError::Param(format!("{file}: {}", e.detail())))?;
         Ok(p)
     }
 

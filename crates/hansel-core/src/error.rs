@@ -23,6 +23,21 @@ pub enum CoreError {
     Param(String),
 }
 
+/// A number as an error message shows it: as written for everyday magnitudes, in
+/// exponent form beyond them (a hostile 1e300 is 5 characters, not 301 digits).
+pub struct Shown(pub f64);
+
+impl std::fmt::Display for Shown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if a.is_finite() && a != 0.0 && !(1e-4..1e6).contains(&a) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
 impl CoreError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         CoreError::Io {
@@ -35,5 +50,21 @@ impl CoreError {
             path: path.into(),
             what: what.into(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Shown;
+
+    #[test]
+    fn numbers_in_messages_stay_short() {
+        assert_eq!(Shown(1e300).to_string(), "1e300");
+        assert_eq!(Shown(-1e7).to_string(), "-1e7");
+        assert_eq!(Shown(2.5e-9).to_string(), "2.5e-9");
+        assert_eq!(Shown(0.12).to_string(), "0.12");
+        assert_eq!(Shown(0.0).to_string(), "0");
+        assert_eq!(Shown(f64::NAN).to_string(), "NaN");
+        assert_eq!(Shown(f64::INFINITY).to_string(), "inf");
     }
 }

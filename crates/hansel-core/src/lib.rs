@@ -24,7 +24,7 @@ pub mod tum;
 
 pub use command::WheelCommand;
 pub use detection::{Detection, Detections, Detector, PixelBox};
-pub use error::CoreError;
+pub use error::{CoreError, Shown};
 pub use frame::{is_valid_depth, RgbdFrame, INVALID_DEPTH};
 pub use intrinsics::Intrinsics;
 pub use mount::CameraMount;

@@ -98,7 +98,8 @@ impl RobotParams {
         for (name, v, lo, hi) in fields {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 return Err(CoreError::Param(format!(
-                    "{name} = {v}: must be in [{lo}, {hi}]"
+                    "{name} = {}: must be in [{lo}, {hi}]",
+                    crate::Shown(v)
                 )));
             }
         }

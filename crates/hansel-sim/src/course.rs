@@ -189,7 +189,8 @@ fn coordinate(file: &str, field: &str, v: f64) -> Result<f64, SimError> {
             file,
             field,
             format!(
-                "{v} m: coordinates must be within +-{} m",
+                "{} m: coordinates must be within +-{} m",
+                hansel_core::Shown(v),
                 limits::MAX_COORD_M
             ),
         ))
@@ -492,7 +493,11 @@ fn corner_radii(file: &str, spec: &CourseFile) -> Result<Option<Vec<f64>>, SimEr
             return Err(SimError::file(
                 file,
                 field,
-                format!("{r} m: must be in [0, {}]", limits::MAX_CORNER_RADIUS_M),
+                format!(
+                    "{} m: must be in [0, {}]",
+                    hansel_core::Shown(r),
+                    limits::MAX_CORNER_RADIUS_M
+                ),
             ));
         }
         if spec.smooth && r == 0.0 {

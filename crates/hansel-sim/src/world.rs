@@ -143,7 +143,7 @@ fn check(file: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<(), SimErr
         return Err(SimError::file(
             file,
             field,
-            format!("{v} is outside [{lo}, {hi}]"),
+            format!("{} is outside [{lo}, {hi}]", hansel_core::Shown(v)),
         ));
     }
     Ok(())

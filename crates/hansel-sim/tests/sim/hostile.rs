@@ -22,6 +22,8 @@ fn refused_course(text: &str, field: &str) {
         "{field}: {e}"
     );
     assert!(bytes < BUDGET, "{field}: {bytes} bytes to refuse it ({e})");
+    // A hostile number is shown in exponent form, not as hundreds of digits.
+    assert!(e.len() < 200, "{field}: a {}-character message: {e}", e.len());
 }
 
 fn square(points: &str) -> String {
