@@ -24,6 +24,7 @@ use crate::kidnap::{KidnapDetector, ViewCounts};
 use crate::obstacle_memory::{Guarded, ObstacleMemory};
 use crate::params::ControlParams;
 use crate::ControlError;
+use hansel_odometry::KeyframeMap;
 
 /// The stages of a tick, for callers that time them (`hansel bench tick`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -123,7 +124,15 @@ pub struct Controller {
     obstacles: Option<ObstacleMemory>,
     /// Kidnap detection (`[kidnap]`).
     kidnap: KidnapDetector,
+    /// The keyframe map for relocalisation (`[relocalisation]`; none: off).
+    keyframes: Option<KeyframeMap>,
+    /// Ticks followed on the near line while the pose is unknown in the map.
+    unmapped_ticks: u32,
 }
+
+/// Ticks of following with the pose unknown in the map before the map is given up
+/// and a new one begun (5 s).
+const MAP_GIVE_UP_TICKS: u32 = 100;
 
 /// What the odometry stage found this tick.
 struct OdometryTick {
@@ -174,6 +183,15 @@ impl Controller {
                 ObstacleMemory::new(&k, &mount, params.robot, ticks.ceil() as u32)
             }),
             kidnap: KidnapDetector::default(),
+            keyframes: params.relocalisation.enabled.then(|| {
+                KeyframeMap::new(
+                    params.relocalisation.clone(),
+                    mount,
+                    0.5 * (k.fx + k.fy),
+                    params.odometry.seed,
+                )
+            }),
+            unmapped_ticks: 0,
             k,
             params,
         })
@@ -233,22 +251,9 @@ impl Controller {
         };
         let odo = self.odometry(frame, monitored.interval_s);
         diag.vo_counts = odo.counts;
-        if odo.kidnapped {
-            // Nothing recorded in the odometry's frame holds any more.
-            events.push(Event::KidnapDetected { t_s: now.as_secs() });
-            self.line_map.clear();
-            if let Some(m) = self.obstacles.as_mut() {
-                m.clear();
-            }
-            self.cues.forget();
-            self.decision.pose_unknown(now, &mut events);
-        }
+        self.knowledge(now, line.source == LineSource::Near, &odo, &mut events);
         if let Some(m) = self.obstacles.as_mut() {
             m.observe(frame, &self.pose);
-        }
-        if self.decision.following() {
-            self.line_map
-                .update(self.pose, line.source == LineSource::Near);
         }
         probe.stage_done(TickStage::Odometry);
         let following = matches!(self.decision.phase(), Phase::Following);
@@ -387,6 +392,61 @@ impl Controller {
             updated,
             counts,
             kidnapped,
+        }
+    }
+
+    /// The knowledge base after the odometry: a detected kidnap, the relocalisation
+    /// against the keyframe map while the pose is unknown in it, and the breadcrumbs
+    /// and keyframes while following.
+    fn knowledge(&mut self, now: Stamp, near: bool, odo: &OdometryTick, events: &mut Vec<Event>) {
+        if odo.kidnapped {
+            events.push(Event::KidnapDetected { t_s: now.as_secs() });
+            if let Some(m) = self.obstacles.as_mut() {
+                m.clear();
+            }
+            self.cues.forget();
+            if self.keyframes.as_ref().is_some_and(|k| !k.is_empty()) {
+                // The map stays in its frame, to be found again.
+                self.decision
+                    .pose_unknown_in_map(self.pose.theta, now, events);
+                self.unmapped_ticks = 0;
+            } else {
+                // Nothing recorded in the odometry's frame holds any more.
+                self.line_map.clear();
+                self.decision.pose_unknown(now, events);
+            }
+        }
+        if self.decision.map_unusable() {
+            let found = self
+                .keyframes
+                .as_mut()
+                .and_then(|k| k.relocalise(self.vo.last_frame()));
+            if let Some(r) = found {
+                self.pose = r.robot;
+                self.decision.pose_found();
+                events.push(Event::Relocalised {
+                    t_s: now.as_secs(),
+                    pose: r.robot,
+                    keyframe: r.keyframe,
+                    inliers: r.inliers,
+                });
+            } else {
+                self.unmapped_ticks += u32::from(near && self.decision.following());
+                if self.unmapped_ticks >= MAP_GIVE_UP_TICKS {
+                    self.line_map.clear();
+                    if let Some(k) = self.keyframes.as_mut() {
+                        k.clear();
+                    }
+                    self.decision.map_given_up();
+                }
+                return;
+            }
+        }
+        if self.decision.following() {
+            self.line_map.update(self.pose, near);
+            if let Some(k) = self.keyframes.as_mut().filter(|_| near && odo.updated) {
+                k.offer(self.pose, self.vo.last_frame());
+            }
         }
     }
 

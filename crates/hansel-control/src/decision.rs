@@ -194,6 +194,10 @@ pub struct DecisionLayer {
     /// The line has been followed since the last detected kidnap: the heading it was
     /// followed at means something in the odometry's frame.
     followed_since_kidnap: bool,
+    /// After a kidnap with the breadcrumb map kept for relocalisation: the heading
+    /// and corner side of the line at the kidnap (map frame), restored when the pose
+    /// is found again; while it is not, the crumbs are in another frame than the pose.
+    before_kidnap: Option<(f64, Option<Side>)>,
     /// The side of the corner the last near blob showed (its `exit`), if any.
     corner_side: Option<Side>,
     /// `corner_side` when the line went out of view: the side the course turns to.
@@ -236,6 +240,7 @@ impl DecisionLayer {
             heading_at_loss: None,
             followed_once: false,
             followed_since_kidnap: true,
+            before_kidnap: None,
             corner_side: None,
             corner_at_loss: None,
             swept_s: 0.0,
@@ -257,6 +262,7 @@ impl DecisionLayer {
     /// again; a Stage 2 run toward a breadcrumb (dropped with the rest of the
     /// odometry's frame) gives way to Stage 1 of the same cycle.
     pub fn pose_unknown(&mut self, now: Stamp, events: &mut Vec<Event>) {
+        self.before_kidnap = None;
         self.heading_at_loss = None;
         self.corner_at_loss = None;
         self.corner_side = None;
@@ -264,6 +270,39 @@ impl DecisionLayer {
         if let Phase::Stage2 { cycle, .. } | Phase::AlignCrumb { cycle, .. } = self.phase {
             self.start_stage1(cycle, now, events);
         }
+    }
+
+    /// As [`Self::pose_unknown`], with the breadcrumb map kept in its own frame for a
+    /// relocalisation (`[relocalisation]`): `heading` is the pose's heading at the
+    /// kidnap, the direction the line ran in the map's frame. Stage 2 waits for
+    /// [`Self::pose_found`].
+    pub fn pose_unknown_in_map(&mut self, heading: f64, now: Stamp, events: &mut Vec<Event>) {
+        let kept = self
+            .followed_since_kidnap
+            .then_some((heading, self.corner_side));
+        self.pose_unknown(now, events);
+        self.before_kidnap = kept;
+    }
+
+    /// The pose was found again in the map's frame: the line's heading and corner
+    /// side at the kidnap, and the breadcrumbs, are usable again.
+    pub fn pose_found(&mut self) {
+        if let Some((heading, corner)) = self.before_kidnap.take() {
+            self.heading_at_loss = Some(heading);
+            self.corner_at_loss = corner;
+            self.followed_since_kidnap = true;
+        }
+    }
+
+    /// The map is given up (followed too long without a relocalisation): what is
+    /// recorded from now on starts a new one.
+    pub fn map_given_up(&mut self) {
+        self.before_kidnap = None;
+    }
+
+    /// The pose is unknown in the map's frame (a kidnap not yet relocalised).
+    pub fn map_unusable(&self) -> bool {
+        self.before_kidnap.is_some()
     }
 
     pub fn phase(&self) -> Phase {
@@ -940,7 +979,10 @@ impl DecisionLayer {
                 behaviour: Behaviour::Failed,
             };
         }
-        match crumbs.nearest_beyond(&cues.pose, self.p.recovery.crumb_min_distance_m) {
+        let target = crumbs
+            .nearest_beyond(&cues.pose, self.p.recovery.crumb_min_distance_m)
+            .filter(|_| !self.map_unusable());
+        match target {
             Some((_, target)) => {
                 events.push(Event::Stage2Started {
                     t_s: secs(now),

@@ -79,6 +79,13 @@ pub enum Event {
     KidnapDetected {
         t_s: f64,
     },
+    /// The pose was found again against the keyframe map (`[relocalisation]`).
+    Relocalised {
+        t_s: f64,
+        pose: Pose2,
+        keyframe: usize,
+        inliers: usize,
+    },
     /// The forward search starts (`forward_search_m`), along an arc of this curvature.
     ForwardStarted {
         t_s: f64,
@@ -170,6 +177,7 @@ impl Event {
             | Event::ForwardStarted { t_s, .. }
             | Event::ForwardEnded { t_s }
             | Event::KidnapDetected { t_s }
+            | Event::Relocalised { t_s, .. }
             | Event::Stage1Started { t_s, .. }
             | Event::Stage1Timeout { t_s, .. }
             | Event::Stage2Started { t_s, .. }

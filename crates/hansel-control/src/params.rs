@@ -425,6 +425,7 @@ pub struct ControlParams {
     pub odometry: VoParams,
     pub dead_reckoning: crate::dead_reckoning::DeadReckoningParams,
     pub kidnap: crate::kidnap::KidnapParams,
+    pub relocalisation: hansel_odometry::RelocParams,
 }
 
 impl Default for ControlParams {
@@ -441,6 +442,7 @@ impl Default for ControlParams {
             odometry: VoParams::default(),
             dead_reckoning: Default::default(),
             kidnap: Default::default(),
+            relocalisation: Default::default(),
         }
     }
 }
@@ -543,6 +545,31 @@ impl ControlParams {
         )?;
         check("kidnap.max_match_ratio", k.max_match_ratio, 0.0, 1.0)?;
         check("kidnap.min_corner_ratio", k.min_corner_ratio, 0.0, 1.0)?;
+        let rl = &self.relocalisation;
+        check("relocalisation.spacing_m", rl.spacing_m, 0.01, 10.0)?;
+        check("relocalisation.turn_deg", rl.turn_deg, 1.0, 360.0)?;
+        check("relocalisation.capacity", rl.capacity as f64, 0.0, 4096.0)?;
+        check(
+            "relocalisation.tries_per_tick",
+            rl.tries_per_tick as f64,
+            1.0,
+            64.0,
+        )?;
+        check(
+            "relocalisation.min_inliers",
+            rl.min_inliers as f64,
+            6.0,
+            10_000.0,
+        )?;
+        check("relocalisation.depth_min_m", rl.depth_min_m, 0.0, 100.0)?;
+        check(
+            "relocalisation.depth_max_m",
+            rl.depth_max_m,
+            rl.depth_min_m,
+            100.0,
+        )?;
+        check("relocalisation.threshold_px", rl.threshold_px, 0.1, 50.0)?;
+        check("relocalisation.ratio", rl.ratio as f64, 0.1, 1.0)?;
         let l = &self.line_following;
         check("line_following.kp", l.kp, 0.0, 10.0)?;
         check("line_following.kd", l.kd, 0.0, 10.0)?;

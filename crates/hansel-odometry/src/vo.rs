@@ -240,6 +240,17 @@ impl VisualOdometry {
         self.rng = Rng::derive(self.params.seed, 0x564F);
     }
 
+    /// The last frame's corners: descriptors, normalised coordinates and depth (0
+    /// where invalid), for a keyframe map (`relocalise.rs`).
+    pub fn last_frame(&self) -> (&[Descriptor], &[Vector2<f64>], &[f32]) {
+        let f = if self.params.tracking == Tracking::Keyframe && self.prev_is_kf {
+            &self.kf
+        } else {
+            &self.prev
+        };
+        (&f.desc, &f.norm, &f.depth)
+    }
+
     pub fn robot_pose(&self) -> Pose2 {
         self.integrator.robot()
     }

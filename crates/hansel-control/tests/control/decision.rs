@@ -1490,3 +1490,40 @@ fn a_line_too_far_to_confirm_is_approached_then_confirmed() {
     s.follow_then_lose(0.0);
     assert_eq!(s.tick(near).behaviour(), Behaviour::Spin);
 }
+
+#[test]
+fn a_kidnap_with_the_map_kept_waits_for_the_pose_before_stage2_and_the_heading() {
+    let mut s = with_crumbs("paper");
+    s.follow_then_lose(0.1);
+    let mut events = Vec::new();
+    // Kidnapped at heading 0 (the map's frame): the crumbs stay, but in another frame
+    // than the pose; Stage 1's timeout finds no Stage 2 target.
+    s.d.pose_unknown_in_map(0.0, stamp(s.next), &mut events);
+    assert!(s.d.map_unusable());
+    let t1 = ticks(s.p().recovery.spin_max_s);
+    let t = s.run_until(lost(), t1 + 2, |e| matches!(e, Event::Stage1Timeout { .. }));
+    assert!(t.has(|e| matches!(e, Event::Stage2NoTarget { .. })), "{t:?}");
+    // Found again: the crumbs serve, and the next timeout starts Stage 2.
+    s.d.pose_found();
+    assert!(!s.d.map_unusable());
+    let t = s.run_until(lost(), t1 + 2, |e| matches!(e, Event::Stage1Timeout { .. }));
+    assert!(t.has(|e| matches!(e, Event::Stage2Started { .. })), "{t:?}");
+}
+
+#[test]
+fn the_heading_at_a_kidnap_refuses_the_way_back_once_the_pose_is_found() {
+    let mut s = Script::load("tuned");
+    s.follow_then_lose(0.0);
+    let mut events = Vec::new();
+    s.d.pose_unknown_in_map(0.0, stamp(s.next), &mut events);
+    s.d.pose_found();
+    // Relocalised facing back along the line (pi from the heading at the kidnap).
+    s.pose = Pose2::new(0.0, 0.0, PI);
+    let n = s.p().recovery.n_confirm as usize;
+    for t in s.run(n + 2, confirming()) {
+        assert!(!t.has(|e| matches!(e, Event::Reacquired { .. })), "{t:?}");
+    }
+    // Facing the line's way: confirmed.
+    s.pose = Pose2::new(0.0, 0.0, 0.05);
+    s.run_until(confirming(), n + 1, |e| matches!(e, Event::Reacquired { .. }));
+}

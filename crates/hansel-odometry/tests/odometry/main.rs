@@ -7,6 +7,7 @@ mod euroc_pair;
 mod evo_fixture;
 mod no_allocation;
 mod no_update;
+mod relocalise;
 mod sim_drift;
 mod tick_sequence;
 

@@ -23,7 +23,11 @@ fn refused_course(text: &str, field: &str) {
     );
     assert!(bytes < BUDGET, "{field}: {bytes} bytes to refuse it ({e})");
     // A hostile number is shown in exponent form, not as hundreds of digits.
-    assert!(e.len() < 200, "{field}: a {}-character message: {e}", e.len());
+    assert!(
+        e.len() < 200,
+        "{field}: a {}-character message: {e}",
+        e.len()
+    );
 }
 
 fn square(points: &str) -> String {
