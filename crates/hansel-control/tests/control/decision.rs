@@ -1502,7 +1502,10 @@ fn a_kidnap_with_the_map_kept_waits_for_the_pose_before_stage2_and_the_heading()
     assert!(s.d.map_unusable());
     let t1 = ticks(s.p().recovery.spin_max_s);
     let t = s.run_until(lost(), t1 + 2, |e| matches!(e, Event::Stage1Timeout { .. }));
-    assert!(t.has(|e| matches!(e, Event::Stage2NoTarget { .. })), "{t:?}");
+    assert!(
+        t.has(|e| matches!(e, Event::Stage2NoTarget { .. })),
+        "{t:?}"
+    );
     // Found again: the crumbs serve, and the next timeout starts Stage 2.
     s.d.pose_found();
     assert!(!s.d.map_unusable());
@@ -1525,5 +1528,7 @@ fn the_heading_at_a_kidnap_refuses_the_way_back_once_the_pose_is_found() {
     }
     // Facing the line's way: confirmed.
     s.pose = Pose2::new(0.0, 0.0, 0.05);
-    s.run_until(confirming(), n + 1, |e| matches!(e, Event::Reacquired { .. }));
+    s.run_until(confirming(), n + 1, |e| {
+        matches!(e, Event::Reacquired { .. })
+    });
 }

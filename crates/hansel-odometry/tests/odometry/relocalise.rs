@@ -109,3 +109,32 @@ fn a_view_that_overlaps_no_keyframe_finds_nothing() {
     let back = first.compose(&Pose2::new(0.0, 0.0, std::f64::consts::PI));
     assert_eq!(relocalise(&mut map, &view_at(back)), None);
 }
+
+/// How far from a keyframe a view is still found: views beside every other keyframe,
+/// moved sideways and turned (docs/results.md). A minute in release:
+/// `cargo test --release -p hansel-odometry --test odometry relocalisation_range --
+/// --ignored --nocapture`.
+#[test]
+#[ignore]
+fn relocalisation_range() {
+    let mut map = map();
+    let kfs: Vec<Pose2> = map.keyframes().map(|k| k.robot).collect();
+    println!("| beside, m | turned, deg | found within 5 cm |");
+    println!("|---|---|---|");
+    for beside_m in [0.1, 0.2, 0.3, 0.45, 0.6] {
+        for turn_deg in [0.0f64, 15.0, 30.0] {
+            let tried: Vec<Pose2> = kfs
+                .iter()
+                .step_by(2)
+                .map(|kf| kf.compose(&Pose2::new(0.0, beside_m, turn_deg.to_radians())))
+                .collect();
+            let found = tried
+                .iter()
+                .filter(|at| {
+                    relocalise(&mut map, &view_at(**at)).is_some_and(|p| p.distance_to(at) < 0.05)
+                })
+                .count();
+            println!("| {beside_m} | {turn_deg} | {found} of {} |", tried.len());
+        }
+    }
+}
