@@ -72,6 +72,8 @@ pub struct Diagnostics {
     pub vo_updated: bool,
     /// The VO step's corners, matches against its reference frame and inliers.
     pub vo_counts: [usize; 3],
+    /// The keyframe map (`[relocalisation]`): keyframes kept and the bytes they hold.
+    pub keyframes: Option<[usize; 2]>,
     pub vo_pose: Pose2,
     pub crumbs: usize,
     pub mode: Option<&'static str>,
@@ -470,6 +472,7 @@ impl Controller {
         d.near_top_px = line.near.map(|b| b.bbox.y);
         d.obstacle_box_px = nearest.map(|o| [o.bbox.x0, o.bbox.y0, o.bbox.x1, o.bbox.y1]);
         d.pass = self.cues.pass();
+        d.keyframes = self.keyframes.as_ref().map(|k| [k.len(), k.memory_bytes()]);
     }
 
     fn safe_stop(

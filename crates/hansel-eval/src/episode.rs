@@ -40,6 +40,9 @@ pub struct TickRecord {
     /// The VO step's corners, matches and inliers.
     #[serde(default)]
     pub vo_counts: [usize; 3],
+    /// The keyframe map's size and bytes, when the profile keeps one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keyframes: Option<[usize; 2]>,
 }
 
 /// The line cue of a tick, for logs.
@@ -164,6 +167,7 @@ impl Episode {
                 pass: out.diagnostics.pass,
             },
             vo_counts: out.diagnostics.vo_counts,
+            keyframes: out.diagnostics.keyframes,
         };
         self.last = Some(out);
         rec

@@ -116,6 +116,7 @@ impl Log {
             },
             line: Default::default(),
             vo_counts: [0; 3],
+            keyframes: None,
         };
         self.scorer.observe(&rec, &events);
         self.t = ((self.t + 0.05) * 20.0).round() / 20.0;
