@@ -141,7 +141,7 @@ struct OdometryTick {
     /// The VO updated the pose.
     updated: bool,
     /// The VO step's corners, matches against its reference, inliers.
-    counts: [usize; 3],
+    view: ViewCounts,
     /// The view changed more than the robot's motion explains (kidnap.rs).
     kidnapped: bool,
 }
@@ -252,7 +252,7 @@ impl Controller {
             Err(reason) => return self.safe_stop(now, reason, events, diag),
         };
         let odo = self.odometry(frame, monitored.interval_s);
-        diag.vo_counts = odo.counts;
+        diag.vo_counts = [odo.view.corners, odo.view.matches, odo.view.inliers];
         self.knowledge(now, line.source == LineSource::Near, &odo, &mut events);
         if let Some(m) = self.obstacles.as_mut() {
             m.observe(frame, &self.pose);
@@ -361,12 +361,11 @@ impl Controller {
         let wheels = self.wheels.advance(&self.last_command, interval_s);
         self.wheel_pose = self.wheel_pose.compose(&wheels);
         let dr = &self.params.dead_reckoning;
-        let mut counts = [0; 3];
+        let mut view = ViewCounts::default();
         let mut kidnapped = false;
         let (updated, vo_motion) = match self.vo.step(frame) {
             Ok(step) => {
-                counts = [step.features, step.matches, step.inliers];
-                let view = ViewCounts {
+                view = ViewCounts {
                     corners: step.features,
                     matches: step.matches,
                     inliers: step.inliers,
@@ -392,7 +391,7 @@ impl Controller {
         }
         OdometryTick {
             updated,
-            counts,
+            view,
             kidnapped,
         }
     }

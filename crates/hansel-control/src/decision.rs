@@ -194,9 +194,11 @@ pub struct DecisionLayer {
     /// The line has been followed since the last detected kidnap: the heading it was
     /// followed at means something in the odometry's frame.
     followed_since_kidnap: bool,
-    /// After a kidnap with the breadcrumb map kept for relocalisation: the heading
-    /// and corner side of the line at the kidnap (map frame), restored when the pose
-    /// is found again; while it is not, the crumbs are in another frame than the pose.
+    /// After a kidnap with the breadcrumb map kept for relocalisation, until the pose
+    /// is found again in it: the crumbs are in another frame than the pose.
+    map_lost: bool,
+    /// The heading and corner side of the line at that kidnap (map frame), if it was
+    /// being followed: restored when the pose is found.
     before_kidnap: Option<(f64, Option<Side>)>,
     /// The side of the corner the last near blob showed (its `exit`), if any.
     corner_side: Option<Side>,
@@ -240,6 +242,7 @@ impl DecisionLayer {
             heading_at_loss: None,
             followed_once: false,
             followed_since_kidnap: true,
+            map_lost: false,
             before_kidnap: None,
             corner_side: None,
             corner_at_loss: None,
@@ -262,6 +265,7 @@ impl DecisionLayer {
     /// again; a Stage 2 run toward a breadcrumb (dropped with the rest of the
     /// odometry's frame) gives way to Stage 1 of the same cycle.
     pub fn pose_unknown(&mut self, now: Stamp, events: &mut Vec<Event>) {
+        self.map_lost = false;
         self.before_kidnap = None;
         self.heading_at_loss = None;
         self.corner_at_loss = None;
@@ -276,17 +280,23 @@ impl DecisionLayer {
     /// relocalisation (`[relocalisation]`): `heading` is the pose's heading at the
     /// kidnap, the direction the line ran in the map's frame. Stage 2 waits for
     /// [`Self::pose_found`].
+    /// A second kidnap before the first is found keeps the first one's heading.
     pub fn pose_unknown_in_map(&mut self, heading: f64, now: Stamp, events: &mut Vec<Event>) {
-        let kept = self
-            .followed_since_kidnap
-            .then_some((heading, self.corner_side));
+        let kept = match self.map_lost {
+            true => self.before_kidnap,
+            false => self
+                .followed_since_kidnap
+                .then_some((heading, self.corner_side)),
+        };
         self.pose_unknown(now, events);
+        self.map_lost = true;
         self.before_kidnap = kept;
     }
 
     /// The pose was found again in the map's frame: the line's heading and corner
     /// side at the kidnap, and the breadcrumbs, are usable again.
     pub fn pose_found(&mut self) {
+        self.map_lost = false;
         if let Some((heading, corner)) = self.before_kidnap.take() {
             self.heading_at_loss = Some(heading);
             self.corner_at_loss = corner;
@@ -297,12 +307,13 @@ impl DecisionLayer {
     /// The map is given up (followed too long without a relocalisation): what is
     /// recorded from now on starts a new one.
     pub fn map_given_up(&mut self) {
+        self.map_lost = false;
         self.before_kidnap = None;
     }
 
     /// The pose is unknown in the map's frame (a kidnap not yet relocalised).
     pub fn map_unusable(&self) -> bool {
-        self.before_kidnap.is_some()
+        self.map_lost
     }
 
     pub fn phase(&self) -> Phase {

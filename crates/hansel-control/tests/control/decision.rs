@@ -1532,3 +1532,20 @@ fn the_heading_at_a_kidnap_refuses_the_way_back_once_the_pose_is_found() {
         matches!(e, Event::Reacquired { .. })
     });
 }
+
+#[test]
+fn a_second_kidnap_before_the_first_is_found_keeps_the_map_lost() {
+    let mut s = with_crumbs("paper");
+    s.follow_then_lose(0.1);
+    let mut events = Vec::new();
+    s.d.pose_unknown_in_map(0.0, stamp(s.next), &mut events);
+    // Kidnapped again before any relocalisation: still lost, not followed in between.
+    s.d.pose_unknown_in_map(1.0, stamp(s.next), &mut events);
+    assert!(s.d.map_unusable());
+    s.d.pose_found();
+    assert!(!s.d.map_unusable());
+    // Given up instead: usable again, as a new map.
+    s.d.pose_unknown_in_map(0.0, stamp(s.next), &mut events);
+    s.d.map_given_up();
+    assert!(!s.d.map_unusable());
+}
