@@ -16,8 +16,11 @@
 //! on each of two episode seeds, all 120 office kidnaps are detected at the kidnap
 //! tick (the matches fall from 180-270 to 5-17 with the corners unchanged), and none of
 //! the 120 factory-hall ones: on its bare floor the VO is not tracking before the
-//! kidnap (2-75 corners, no inliers), so nothing can be told from the view. No false
-//! detection in those 240 runs nor in the 120 of the paper protocol.
+//! kidnap (2-75 corners, no inliers), so nothing can be told from the view. On random
+//! worlds about half are detected. No false detection in 720 runs (built-in and
+//! random, kidnap and paper protocols), once the corners are compared with their
+//! running mean rather than the last frame's alone: a spin past a poor view on a
+//! random world had fired twice.
 
 use serde::{Deserialize, Serialize};
 
@@ -31,8 +34,9 @@ pub struct KidnapParams {
     pub min_tracked_inliers: usize,
     /// This tick's matches at most this fraction of the last tick's.
     pub max_match_ratio: f64,
-    /// This frame's corners at least this fraction of the last frame's: the view is
-    /// as rich as before (not a bare wall).
+    /// This frame's corners at least this fraction of the recent frames' (their
+    /// running mean over about a second): the view is as rich as it has been (not a
+    /// bare wall, nor the last of a few poor frames).
     pub min_corner_ratio: f64,
 }
 
@@ -55,11 +59,16 @@ pub struct ViewCounts {
     pub inliers: usize,
 }
 
-/// The detector's memory: the last frame's counts.
+/// The detector's memory: the last frame's counts, and the corners' running mean.
 #[derive(Clone, Debug, Default)]
 pub struct KidnapDetector {
     last: Option<ViewCounts>,
+    mean_corners: f64,
 }
+
+/// Weight of a new frame in the corners' running mean (a time constant of about 20
+/// frames, a second).
+const CORNER_MEAN_WEIGHT: f64 = 0.05;
 
 impl KidnapDetector {
     /// True when this frame's view cannot follow from the last one by the robot's own
@@ -73,12 +82,17 @@ impl KidnapDetector {
         half_fov_rad: f64,
     ) -> bool {
         let last = self.last.replace(now);
+        let mean = match last {
+            Some(_) => self.mean_corners,
+            None => now.corners as f64,
+        };
+        self.mean_corners = mean + CORNER_MEAN_WEIGHT * (now.corners as f64 - mean);
         let Some(last) = last.filter(|_| p.enabled) else {
             return false;
         };
         last.inliers >= p.min_tracked_inliers
             && (now.matches as f64) <= p.max_match_ratio * last.matches as f64
-            && (now.corners as f64) >= p.min_corner_ratio * last.corners as f64
+            && (now.corners as f64) >= p.min_corner_ratio * last.corners.max(mean as usize) as f64
             && wheel_turn_rad.abs() < half_fov_rad
     }
 
@@ -130,6 +144,14 @@ mod tests {
         // The wheels turned the camera past half its view.
         d.observe(&on(), counts(380, 200), 0.0, HALF_FOV);
         assert!(!d.observe(&on(), counts(380, 5), 0.6, HALF_FOV));
+        // A spin past a poor view (a random world, 2.2 s into its run): 391, 317, 156
+        // corners, then 126 with 7 of 73 matches: not as rich as the recent frames.
+        let mut d = KidnapDetector::default();
+        for c in [383, 391, 317] {
+            d.observe(&on(), counts(c, 150), 0.165, HALF_FOV);
+        }
+        d.observe(&on(), counts(156, 73), 0.165, HALF_FOV);
+        assert!(!d.observe(&on(), counts(126, 7), 0.165, HALF_FOV));
         // The VO was not tracking: the factory hall's bare floor (a few matches, or
         // many false ones of the moving highlight, none of them inliers).
         d.observe(&on(), counts(300, 15), 0.0, HALF_FOV);
