@@ -3,10 +3,10 @@
 //!
 //! The VO matches every frame against its reference (the keyframe, or the previous
 //! frame) with Lowe's ratio test. A robot that drives at most 0.5 m/s and turns at most
-//! a few degrees per 50 ms tick keeps most of its view from one frame to the next, so
+//! about 10 deg per 50 ms tick keeps most of its view from one frame to the next, so
 //! the ratio-test matches of one tick stay a large share of the last tick's. When a
-//! frame that has as many corners as the last one (it is not a bare wall or a covered
-//! lens) matches almost nothing of a reference the last tick tracked (a VO step with
+//! frame that has at least half the corners of the last one and of the recent ones (it
+//! is not a bare wall or a covered lens) matches almost nothing of a reference the last tick tracked (a VO step with
 //! inliers), and the wheels turned less than half the camera's field of view
 //! over the interval, the camera was moved by something other than the wheels: the
 //! odometry's frame no longer holds for what was recorded in it (the heading the line
