@@ -184,7 +184,7 @@ impl Controller {
                 let ticks = params.safety.obstacle_memory_s / hansel_core::CONTROL_PERIOD.as_secs();
                 ObstacleMemory::new(&k, &mount, params.robot, ticks.ceil() as u32)
             }),
-            kidnap: KidnapDetector::default(),
+            kidnap: KidnapDetector::new((k.width as f64 / (2.0 * k.fx)).atan()),
             keyframes: params.relocalisation.enabled.then(|| {
                 KeyframeMap::new(
                     params.relocalisation.clone(),
@@ -370,10 +370,7 @@ impl Controller {
                     matches: step.matches,
                     inliers: step.inliers,
                 };
-                let half_fov = (self.k.width as f64 / (2.0 * self.k.fx)).atan();
-                kidnapped = self
-                    .kidnap
-                    .observe(&self.params.kidnap, view, wheels.theta, half_fov);
+                kidnapped = self.kidnap.observe(&self.params.kidnap, view, wheels.theta);
                 let updated = matches!(step.outcome, StepOutcome::Updated(_));
                 let motion = self.vo_prev.map(|p| p.inverse().compose(&step.robot));
                 self.vo_prev = Some(step.robot);

@@ -279,14 +279,14 @@ impl DecisionLayer {
     /// As [`Self::pose_unknown`], with the breadcrumb map kept in its own frame for a
     /// relocalisation (`[relocalisation]`): `heading` is the pose's heading at the
     /// kidnap, the direction the line ran in the map's frame. Stage 2 waits for
-    /// [`Self::pose_found`].
-    /// A second kidnap before the first is found keeps the first one's heading.
+    /// [`Self::pose_found`]. A second kidnap before the first is found keeps the
+    /// first one's heading.
     pub fn pose_unknown_in_map(&mut self, heading: f64, now: Stamp, events: &mut Vec<Event>) {
-        let kept = match self.map_lost {
-            true => self.before_kidnap,
-            false => self
-                .followed_since_kidnap
-                .then_some((heading, self.corner_side)),
+        let kept = if self.map_lost {
+            self.before_kidnap
+        } else {
+            self.followed_since_kidnap
+                .then_some((heading, self.corner_side))
         };
         self.pose_unknown(now, events);
         self.map_lost = true;
@@ -916,13 +916,13 @@ impl DecisionLayer {
                 *spun_s += dt;
             }
         };
-        let approach = cues
+        // The approach (`approach_max_m`), toward a line that faces the expected way.
+        let approaching = r.approach_max_m > 0.0 && !self.reversed(cues);
+        let approach = cues.line.approach.filter(|_| approaching);
+        let far_approach = cues
             .line
-            .approach
-            .filter(|_| r.approach_max_m > 0.0 && !self.reversed(cues));
-        let far_approach = cues.line.error.filter(|_| {
-            r.approach_max_m > 0.0 && cues.line.source == LineSource::Far && !self.reversed(cues)
-        });
+            .error
+            .filter(|_| approaching && cues.line.source == LineSource::Far);
         let (command, behaviour) = if count > 0 && r.hold_on_candidate {
             (WheelCommand::STOP, Behaviour::Confirming)
         } else if let Some([x, y]) = approach {

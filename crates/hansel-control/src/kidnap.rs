@@ -60,8 +60,10 @@ pub struct ViewCounts {
 }
 
 /// The detector's memory: the last frame's counts, and the corners' running mean.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct KidnapDetector {
+    /// Half the camera's horizontal field of view, radians.
+    half_fov_rad: f64,
     last: Option<ViewCounts>,
     mean_corners: f64,
 }
@@ -71,16 +73,18 @@ pub struct KidnapDetector {
 const CORNER_MEAN_WEIGHT: f64 = 0.05;
 
 impl KidnapDetector {
+    /// For a camera of horizontal field of view `2 half_fov_rad`.
+    pub fn new(half_fov_rad: f64) -> KidnapDetector {
+        KidnapDetector {
+            half_fov_rad,
+            last: None,
+            mean_corners: 0.0,
+        }
+    }
+
     /// True when this frame's view cannot follow from the last one by the robot's own
-    /// motion: `wheel_turn_rad` is the wheels' turn over the interval and
-    /// `half_fov_rad` half the camera's horizontal field of view.
-    pub fn observe(
-        &mut self,
-        p: &KidnapParams,
-        now: ViewCounts,
-        wheel_turn_rad: f64,
-        half_fov_rad: f64,
-    ) -> bool {
+    /// motion: `wheel_turn_rad` is the wheels' turn over the interval.
+    pub fn observe(&mut self, p: &KidnapParams, now: ViewCounts, wheel_turn_rad: f64) -> bool {
         let last = self.last.replace(now);
         let mean = match last {
             Some(_) => self.mean_corners,
@@ -93,12 +97,7 @@ impl KidnapDetector {
         last.inliers >= p.min_tracked_inliers
             && (now.matches as f64) <= p.max_match_ratio * last.matches as f64
             && (now.corners as f64) >= p.min_corner_ratio * last.corners.max(mean as usize) as f64
-            && wheel_turn_rad.abs() < half_fov_rad
-    }
-
-    /// Forgets the last frame (after a reset of the VO).
-    pub fn reset(&mut self) {
-        self.last = None;
+            && wheel_turn_rad.abs() < self.half_fov_rad
     }
 }
 
@@ -126,36 +125,36 @@ mod tests {
 
     #[test]
     fn a_view_that_matches_nothing_of_a_tracked_reference_is_a_kidnap() {
-        let mut d = KidnapDetector::default();
+        let mut d = KidnapDetector::new(HALF_FOV);
         // The figures of a kidnap episode (oval, office, seed 1): 197, 184, then 10.
-        assert!(!d.observe(&on(), counts(382, 197), 0.0, HALF_FOV));
-        assert!(!d.observe(&on(), counts(383, 184), 0.0, HALF_FOV));
-        assert!(d.observe(&on(), counts(359, 10), 0.0, HALF_FOV));
+        assert!(!d.observe(&on(), counts(382, 197), 0.0));
+        assert!(!d.observe(&on(), counts(383, 184), 0.0));
+        assert!(d.observe(&on(), counts(359, 10), 0.0));
         // Tracking again from the new view: no second detection.
-        assert!(!d.observe(&on(), counts(352, 179), 0.0, HALF_FOV));
+        assert!(!d.observe(&on(), counts(352, 179), 0.0));
     }
 
     #[test]
     fn bare_views_fast_turns_and_weak_tracking_are_not_kidnaps() {
-        let mut d = KidnapDetector::default();
+        let mut d = KidnapDetector::new(HALF_FOV);
         // A bare wall: the corners go too.
-        d.observe(&on(), counts(380, 200), 0.0, HALF_FOV);
-        assert!(!d.observe(&on(), counts(14, 6), 0.0, HALF_FOV));
+        d.observe(&on(), counts(380, 200), 0.0);
+        assert!(!d.observe(&on(), counts(14, 6), 0.0));
         // The wheels turned the camera past half its view.
-        d.observe(&on(), counts(380, 200), 0.0, HALF_FOV);
-        assert!(!d.observe(&on(), counts(380, 5), 0.6, HALF_FOV));
+        d.observe(&on(), counts(380, 200), 0.0);
+        assert!(!d.observe(&on(), counts(380, 5), 0.6));
         // A spin past a poor view (a random world, 2.2 s into its run): 391, 317, 156
         // corners, then 126 with 7 of 73 matches: not as rich as the recent frames.
-        let mut d = KidnapDetector::default();
+        let mut d = KidnapDetector::new(HALF_FOV);
         for c in [383, 391, 317] {
-            d.observe(&on(), counts(c, 150), 0.165, HALF_FOV);
+            d.observe(&on(), counts(c, 150), 0.165);
         }
-        d.observe(&on(), counts(156, 73), 0.165, HALF_FOV);
-        assert!(!d.observe(&on(), counts(126, 7), 0.165, HALF_FOV));
+        d.observe(&on(), counts(156, 73), 0.165);
+        assert!(!d.observe(&on(), counts(126, 7), 0.165));
         // The VO was not tracking: the factory hall's bare floor (a few matches, or
         // many false ones of the moving highlight, none of them inliers).
-        d.observe(&on(), counts(300, 15), 0.0, HALF_FOV);
-        assert!(!d.observe(&on(), counts(300, 0), 0.0, HALF_FOV));
+        d.observe(&on(), counts(300, 15), 0.0);
+        assert!(!d.observe(&on(), counts(300, 0), 0.0));
         d.observe(
             &on(),
             ViewCounts {
@@ -164,12 +163,11 @@ mod tests {
                 inliers: 0,
             },
             0.0,
-            HALF_FOV,
         );
-        assert!(!d.observe(&on(), counts(257, 6), 0.0, HALF_FOV));
+        assert!(!d.observe(&on(), counts(257, 6), 0.0));
         // Off: never.
         let off = KidnapParams::default();
-        d.observe(&off, counts(380, 200), 0.0, HALF_FOV);
-        assert!(!d.observe(&off, counts(380, 0), 0.0, HALF_FOV));
+        d.observe(&off, counts(380, 200), 0.0);
+        assert!(!d.observe(&off, counts(380, 0), 0.0));
     }
 }

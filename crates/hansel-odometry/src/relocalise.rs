@@ -179,28 +179,31 @@ impl KeyframeMap {
                 return false;
             }
         }
-        let mut kf = match self.frames.len() >= p.capacity {
+        let in_range = |z: f32| (p.depth_min_m..=p.depth_max_m).contains(&(z as f64));
+        // Too few points to relocalise against: not kept (nor the oldest dropped).
+        if depth.iter().filter(|&&z| in_range(z)).count() < p.min_inliers {
+            return false;
+        }
+        let mut kf = if self.frames.len() >= p.capacity {
             // Reuse the oldest keyframe's buffers.
-            true => self.frames.pop_front().expect("full"),
-            false => Keyframe {
+            self.frames.pop_front().expect("full")
+        } else {
+            Keyframe {
                 robot,
                 desc: Vec::new(),
                 points: Vec::new(),
-            },
+            }
         };
         kf.robot = robot;
         kf.desc.clear();
         kf.points.clear();
         for ((d, x), &z) in desc.iter().zip(norm).zip(depth) {
-            let z = z as f64;
-            if z >= p.depth_min_m && z <= p.depth_max_m {
+            if in_range(z) {
+                let z = z as f64;
                 kf.desc.push(*d);
                 kf.points
                     .push([(x.x * z) as f32, (x.y * z) as f32, z as f32]);
             }
-        }
-        if kf.desc.len() < p.min_inliers {
-            return false;
         }
         self.frames.push_back(kf);
         true
@@ -273,5 +276,37 @@ impl KeyframeMap {
             keyframe: i,
             inliers: est.inliers,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_map_keeps_its_oldest_keyframe_when_a_frame_has_too_few_points() {
+        let p = RelocParams {
+            enabled: true,
+            capacity: 2,
+            min_inliers: 6,
+            ..RelocParams::default()
+        };
+        let mut map = KeyframeMap::new(p, CameraMount::default(), 617.0, 1);
+        let desc = [[1u64, 2, 3, 4]; 10];
+        let norm = [Vector2::new(0.1, 0.0); 10];
+        let (deep, none) = ([1.0f32; 10], [0.0f32; 10]);
+        let at = |x: f64| Pose2::new(x, 0.0, 0.0);
+        let view = |depth| (&desc[..], &norm[..], depth);
+        assert!(map.offer(at(0.0), view(&deep[..])));
+        assert!(map.offer(at(1.0), view(&deep[..])));
+        // Full; a frame without depth is not kept, and the oldest stays.
+        assert!(!map.offer(at(2.0), view(&none[..])));
+        let kept: Vec<f64> = map.keyframes().map(|k| k.robot.x).collect();
+        assert_eq!(kept, [0.0, 1.0]);
+        // One with depth replaces the oldest (FIFO), in its buffers.
+        assert!(map.offer(at(3.0), view(&deep[..])));
+        let kept: Vec<f64> = map.keyframes().map(|k| k.robot.x).collect();
+        assert_eq!(kept, [1.0, 3.0]);
+        assert_eq!(map.keyframes().last().map(Keyframe::len), Some(10));
     }
 }
