@@ -139,6 +139,27 @@ pub fn line_angle_deg(
     Some((line_width_m / cut).min(1.0).acos().to_degrees())
 }
 
+/// The line's width on the floor from `mask_row` (the near mask's row at image row
+/// `v`) where the line runs at `angle_rad` to the heading: the row's one run of line
+/// pixels, its lateral extent times the cosine of that angle. `None` when the row holds
+/// no run, more than one, or one the image's edge cuts.
+pub fn line_width_on_floor(
+    mask_row: &[u8],
+    v: f64,
+    angle_rad: f64,
+    k: &Intrinsics,
+    mount: &CameraMount,
+) -> Option<f64> {
+    let x0 = mask_row.iter().position(|&m| m != 0)?;
+    let x1 = x0 + mask_row[x0..].iter().take_while(|&&m| m != 0).count();
+    if x0 == 0 || x1 >= mask_row.len() || mask_row[x1..].iter().any(|&m| m != 0) {
+        return None;
+    }
+    let a = mount.floor_point(k, x0 as f64, v)?;
+    let b = mount.floor_point(k, x1 as f64, v)?;
+    Some((a[1] - b[1]).abs() * angle_rad.cos())
+}
+
 /// A straight line on the floor in the robot frame: lateral = `lateral_m` + `slope` x
 /// forward (metres, lateral positive to the left).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -28,6 +28,7 @@ pub mod hsv;
 pub mod hue_model;
 pub mod line_tracker;
 pub mod median_blur;
+pub mod object_foot;
 pub mod obstacles;
 pub mod params;
 pub(crate) mod row_stats;

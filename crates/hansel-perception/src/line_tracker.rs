@@ -1,5 +1,6 @@
 //! The depth-gated line tracker: Eq. ema (hue model), Eq. row_ema (floor model) and
-//! Eq. mask, `M_near = medBlur(M_color AND M_floor)`, on the bottom half of the frame,
+//! Eq. mask, `M_near = medBlur(M_color AND M_floor)` (with `remove_object_feet`, less
+//! the feet of objects of the line's hue, `object_foot`), on the bottom half of the frame,
 //! then the largest 8-connected blob; when that blob is under `near_min_area_px` the
 //! relaxed far-field mask (a fixed hue band, top half, with the far floor gate of
 //! [`FloorModel::is_far_floor`]) takes over, and a
@@ -18,13 +19,22 @@ use crate::acquisition::LineSearch;
 use crate::components::{ComponentStats, ConnectedComponents, PixelRect};
 use crate::error::{PerceptionError, Result};
 use crate::floor_line::{
-    fit_floor_line, line_angle_deg, run_centre_on_floor, FloorPoints, NearLine, FIT_ROW_STEP,
+    fit_floor_line, line_angle_deg, line_width_on_floor, run_centre_on_floor, FloorPoints,
+    NearLine, FIT_ROW_STEP,
 };
 use crate::floor_model::{FloorModel, FloorPlane};
 use crate::hsv::{rgb_to_hsv_pixel, ColorMask, HueBand};
 use crate::hue_model::{circular_median, HueModel};
 use crate::median_blur::MedianBlur;
+use crate::object_foot::{FootFilter, GAP_ROWS};
 use crate::params::{HueSeed, PerceptionParams, TrackerMode};
+
+/// The width estimate learns only from blobs within this of the heading, degrees.
+pub const WIDTH_MAX_ANGLE_DEG: f64 = 20.0;
+/// Widths measured outside these are not a painted line's (a blob merged with another),
+/// metres.
+pub const MIN_LINE_WIDTH_M: f64 = 0.01;
+pub const MAX_LINE_WIDTH_M: f64 = 0.15;
 
 /// Which mask the line was found in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -140,6 +150,14 @@ pub struct LineTracker {
     far: Vec<u8>,
     blur: MedianBlur,
     cc: ConnectedComponents,
+    /// `remove_object_feet`: the pass over the gated mask (`object_foot`).
+    feet: FootFilter,
+    /// The colour and gated masks of one row above the near half (the feet's pass
+    /// starts above it: an object straddling the half's top row stands there).
+    above: [Vec<u8>; 2],
+    /// The line's width on the floor in force (`line_width_m`, or with
+    /// `learn_line_width` its estimate), metres.
+    line_width_m: f64,
     /// The line search of `hue_seed = line_blob` (none in the paper's mode).
     search: Option<LineSearch>,
     band: Option<HueBand>,
@@ -166,6 +184,7 @@ impl LineTracker {
         let line_search = (params.hue_seed == HueSeed::LineBlob).then(|| LineSearch::new(k));
         let (w, h) = (k.width as usize, k.height as usize);
         let half = h / 2;
+        let line_width_m = params.line_width_m;
         Ok(LineTracker {
             floor: FloorModel::new(k)?,
             params,
@@ -181,6 +200,9 @@ impl LineTracker {
             far: vec![0; w * half],
             blur: MedianBlur::new(),
             cc: ConnectedComponents::new(),
+            feet: FootFilter::new(),
+            above: [vec![0; w], vec![0; w]],
+            line_width_m,
             search: line_search,
             band: None,
             stage: Stage::Idle,
@@ -210,6 +232,7 @@ impl LineTracker {
         self.band = None;
         self.stage = Stage::Idle;
         self.frame_index = 0;
+        self.line_width_m = self.params.line_width_m;
     }
 
     /// The parameters in force: the caller's, carried over to this camera.
@@ -303,9 +326,34 @@ impl LineTracker {
             .color
             .chunks_exact(w)
             .zip(self.gated.chunks_exact_mut(w));
+        let feet = self.params.remove_object_feet;
+        // Twice the gate's tolerance above the floor: an object, not noisy paint.
+        let arm = 2.0 * gate.residual_m;
+        self.feet.start(w);
+        if let (true, Some(band)) = (feet, self.band) {
+            let cm = ColorMask::new(band, self.params.s_min, self.params.v_min);
+            let [color, gated] = &mut self.above;
+            // From as far above as `arm` of height spans at the near half's top row
+            // (an object there rises that many rows before it arms its columns).
+            let above_rows = self.floor.row_depth_m(self.half).map_or(0, |z| {
+                (self.k.fy * arm as f64 / z.max(0.05) as f64).ceil() as usize
+            }) + GAP_ROWS as usize;
+            for v in self.half.saturating_sub(above_rows)..self.half {
+                cm.apply(&frame.rgb[3 * v * w..3 * (v + 1) * w], color);
+                self.floor.gate_row(&frame.depth_m, v, gate, color, gated);
+                let plane = self.floor.plane_row(v);
+                self.feet
+                    .row(color, gated, &frame.depth_m[v * w..(v + 1) * w], plane, arm);
+            }
+        }
         for (r, (crow, grow)) in rows.enumerate() {
-            self.floor
-                .gate_row(&frame.depth_m, self.half + r, gate, crow, grow);
+            let v = self.half + r;
+            self.floor.gate_row(&frame.depth_m, v, gate, crow, grow);
+            if feet {
+                let plane = self.floor.plane_row(v);
+                self.feet
+                    .row(crow, grow, &frame.depth_m[v * w..(v + 1) * w], plane, arm);
+            }
         }
         self.stage = Stage::Floor;
         Ok(())
@@ -382,6 +430,9 @@ impl LineTracker {
             }),
         };
         let near_line = near.as_ref().map(|b| self.near_line(b, points));
+        if let (Some(b), Some(nl)) = (near.filter(|_| source == LineSource::Near), near_line) {
+            self.learn_width(&b, &nl);
+        }
         let obs = LineObservation {
             frame_index: self.frame_index,
             mode: self.mode,
@@ -393,7 +444,7 @@ impl LineTracker {
             hue_band: self.band,
             confirmation,
             plane: self.floor.plane(),
-            floor_ready: self.floor.ready(p),
+            floor_ready: self.floor.ready(&self.params),
             width: self.width as u32,
         };
         self.frame_index += 1;
@@ -439,6 +490,37 @@ impl LineTracker {
         Ok(())
     }
 
+    /// The line's width in force, metres (`learn_line_width`: its estimate).
+    pub fn line_width_m(&self) -> f64 {
+        self.line_width_m
+    }
+
+    /// `learn_line_width`: Eq. ema (weight `hue_alpha`) of the followed blob's width on
+    /// the floor at its centroid row, in normal mode, where its floor fit runs within
+    /// [`WIDTH_MAX_ANGLE_DEG`] of the heading (a cut across a steeper line is mostly its
+    /// slant) and the row holds one run clear of the image's edges.
+    fn learn_width(&mut self, b: &BlobStats, nl: &NearLine) {
+        if !self.params.learn_line_width || self.mode != TrackerMode::Normal {
+            return;
+        }
+        let Some(angle) = nl.floor.map(|f| f.slope.atan()) else {
+            return;
+        };
+        if angle.abs() > WIDTH_MAX_ANGLE_DEG.to_radians() {
+            return;
+        }
+        let (w, off) = (self.width, self.half);
+        let v = b.centroid_px[1].round() as usize;
+        let measured = v
+            .checked_sub(off)
+            .and_then(|r| self.near.get(r * w..(r + 1) * w))
+            .and_then(|row| line_width_on_floor(row, v as f64 + 0.5, angle, &self.k, &self.mount));
+        if let Some(m) = measured.filter(|m| (MIN_LINE_WIDTH_M..=MAX_LINE_WIDTH_M).contains(m)) {
+            let a = self.params.hue_alpha as f64;
+            self.line_width_m += a * (m - self.line_width_m);
+        }
+    }
+
     /// The near blob's line on the floor (`floor_line`) from this frame's M_near.
     /// The largest near blob's line centre on the floor (`NearLine::points`), from the
     /// current labelling of the near mask.
@@ -447,7 +529,7 @@ impl LineTracker {
         let Some(label) = self.cc.largest().map(|s| s.label) else {
             return pts;
         };
-        let (w, off, lw) = (self.width, self.half, self.params.line_width_m);
+        let (w, off, lw) = (self.width, self.half, self.line_width_m);
         let (k, mount) = (&self.k, &self.mount);
         // Runs come row by row from the top; points are wanted nearest first, and where
         // there are more runs than room, the nearest are kept (a ring of the last ones).
@@ -478,15 +560,7 @@ impl LineTracker {
         let angle_deg = v
             .checked_sub(off)
             .and_then(|r| self.near.get(r * w..(r + 1) * w))
-            .and_then(|row| {
-                line_angle_deg(
-                    row,
-                    v as f64,
-                    &self.k,
-                    &self.mount,
-                    self.params.line_width_m,
-                )
-            });
+            .and_then(|row| line_angle_deg(row, v as f64, &self.k, &self.mount, self.line_width_m));
         let (top, left) = (b.bbox.y as usize, b.bbox.x as usize);
         let floor = fit_floor_line(
             &self.near,

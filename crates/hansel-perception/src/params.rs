@@ -141,6 +141,10 @@ pub struct PerceptionParams {
     /// in the far band's hues (desks, cardboard, a brown box) is taken for the line
     /// while the line is hidden. Not in the paper or the reference (true).
     pub far_floor_gate: bool,
+    /// Clear from the near mask the floor-gated pixels of the line's hue that lie
+    /// directly below pixels of that hue standing off the floor: the foot of an object
+    /// of the line's colour, not paint (`object_foot`; false: the paper's gate alone).
+    pub remove_object_feet: bool,
 
     // ---- recovery relaxations and the confirmation test (Algorithm "recovery")
     /// delta_h += this in relaxed modes (paper 8).
@@ -174,6 +178,11 @@ pub struct PerceptionParams {
     /// confirmation's angle test reads the line's angle from how much wider than this
     /// the mask's row cuts it.
     pub line_width_m: f64,
+    /// Learn the line's width from the followed near blob (`LineTracker::line_width_m`),
+    /// starting from `line_width_m`: the generators paint lines 3-8 cm wide, and a
+    /// 7.4 cm line read with 5 cm looks 47 deg off the heading, which the confirmation
+    /// refuses at every angle. false: the paper's fixed width.
+    pub learn_line_width: bool,
 }
 
 impl Default for PerceptionParams {
@@ -208,6 +217,7 @@ impl Default for PerceptionParams {
             far_delta_h: None,
             far_min_area_px: 50,
             far_floor_gate: true,
+            remove_object_feet: false,
             recovery_delta_h_extra: 8.0,
             recovery_residual_extra_m: 0.02,
             recovery_lift_gradient: true,
@@ -220,6 +230,7 @@ impl Default for PerceptionParams {
             obstacle_persist_frames: 2,
             corridor_width_frac: 0.5,
             line_width_m: 0.05,
+            learn_line_width: false,
         }
     }
 }

@@ -7,6 +7,7 @@ mod no_allocation;
 mod opencv_parity;
 mod sim_accuracy;
 mod tick_sequence;
+mod unseen_lines;
 
 // Counts each test thread's own allocations (the `no_allocation` tests).
 #[global_allocator]
