@@ -86,6 +86,9 @@ pub struct Diagnostics {
     pub guard: Option<String>,
     /// Passing with clearance (`avoidance.pass_clearance_m`), when it ran.
     pub pass: Option<crate::clearance::Pass>,
+    /// The pure-pursuit target (forward, left, m) and its curvature (1/m), when the
+    /// remembered line is pursued.
+    pub pursuit: Option<[f64; 3]>,
 }
 
 /// The result of one tick.
@@ -468,6 +471,10 @@ impl Controller {
         d.near_top_px = line.near.map(|b| b.bbox.y);
         d.obstacle_box_px = nearest.map(|o| [o.bbox.x0, o.bbox.y0, o.bbox.x1, o.bbox.y1]);
         d.pass = self.cues.pass();
+        d.pursuit = cues
+            .line
+            .pursuit
+            .map(|p| [p.target[0], p.target[1], p.curvature]);
         d.keyframes = self.keyframes.as_ref().map(|k| [k.len(), k.memory_bytes()]);
     }
 

@@ -29,7 +29,8 @@
 
 use hansel_core::{CameraMount, Intrinsics, Pose2, RobotParams, Stamp, WheelCommand};
 use hansel_perception::{
-    BlobStats, LineObservation, LineSource, NearLine, ObstacleReport, ObstacleSource, Side,
+    BlobStats, FloorPoints, LineObservation, LineSource, NearLine, ObstacleReport, ObstacleSource,
+    Side,
 };
 
 use crate::clearance::{Clearance, Pass, PassGeometry};
@@ -37,6 +38,10 @@ use crate::decision::{Cues, LineCue, Threat};
 use crate::line_memory::{LineMemory, Pursuit};
 use crate::obstacle_memory::ObstacleMemory;
 use crate::params::{ControlParams, Follower};
+
+/// Line points this close to a remembered obstacle cell are an object's foot, not
+/// paint, metres (the generators keep boxes 8 cm or more from the line).
+pub const PAINT_CLEAR_OF_OBSTACLE_M: f64 = 0.03;
 
 /// A forward command (wheel fraction) below which the robot counts as not driving.
 const MIN_FORWARD: f64 = 0.05;
@@ -161,7 +166,7 @@ impl CueBuilder {
             obstacles,
         } = *a;
         let mut cue = self.line(line);
-        cue.pursuit = self.pursue(stamp, line, &cue, &wheel_pose, following);
+        cue.pursuit = self.pursue(stamp, line, &cue, &wheel_pose, following, obstacles, &pose);
         let pass = self.check_pass(stamp, cue.pursuit.as_ref(), obstacles, &pose, &wheel_pose);
         self.last_pass = pass;
         let mut threat_beyond_m = 0.0;
@@ -222,7 +227,11 @@ impl CueBuilder {
 
     /// `method = memory`: the line memory, updated with this frame's line points while
     /// the near blob is followed, and its pursuit target. The memory is dropped while
-    /// the decision layer recovers: what it holds is then stale.
+    /// the decision layer recovers: what it holds is then stale. With the obstacle
+    /// memory, points within [`PAINT_CLEAR_OF_OBSTACLE_M`] of a remembered obstacle
+    /// (seen from `obstacle_pose`, its frame) are not kept: paint is never where an
+    /// object stands, and the foot of one of the line's hue passes the floor gate.
+    #[allow(clippy::too_many_arguments)]
     fn pursue(
         &mut self,
         now: Stamp,
@@ -230,6 +239,8 @@ impl CueBuilder {
         cue: &LineCue,
         pose: &Pose2,
         following: bool,
+        obstacles: Option<&ObstacleMemory>,
+        obstacle_pose: &Pose2,
     ) -> Option<crate::line_memory::Pursuit> {
         let lf = &self.p.line_following;
         if lf.method != Follower::Memory {
@@ -240,7 +251,18 @@ impl CueBuilder {
             return None;
         }
         match line.near_line.filter(|_| cue.source == LineSource::Near) {
-            Some(nl) => self.memory.observe(now, pose, &nl.points, lf.memory_s),
+            Some(nl) => {
+                let mut paint = FloorPoints::default();
+                for p in nl.points.as_slice() {
+                    let p = [p[0] as f64, p[1] as f64];
+                    if !obstacles
+                        .is_some_and(|m| m.near(obstacle_pose, p, PAINT_CLEAR_OF_OBSTACLE_M))
+                    {
+                        paint.push(p);
+                    }
+                }
+                self.memory.observe(now, pose, &paint, lf.memory_s)
+            }
             None => self.memory.forget(now, pose, lf.memory_s),
         }
         self.memory.pursuit(pose, lf.lookahead_m, lf.end_arrive_m)

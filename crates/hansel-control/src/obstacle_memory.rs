@@ -200,6 +200,19 @@ impl ObstacleMemory {
         n
     }
 
+    /// Whether a remembered obstacle cell lies within `radius_m` (a square of that
+    /// half side) of `point`, robot frame at `pose` (forward, left; metres).
+    pub fn near(&self, pose: &Pose2, point: [f64; 2], radius_m: f64) -> bool {
+        let mut found = false;
+        self.occupied_within(
+            pose,
+            [point[0] - radius_m, point[0] + radius_m],
+            [point[1] - radius_m, point[1] + radius_m],
+            |_| found = true,
+        );
+        found
+    }
+
     /// Calls `f` with the robot-frame centre (forward, left; metres) of every
     /// remembered obstacle cell whose centre lies in the rectangle `x` by `y` of the
     /// robot frame at `pose`.

@@ -52,6 +52,8 @@ pub struct LineLog {
     pub source: Option<String>,
     pub error: Option<f64>,
     pub near_area_px: u32,
+    /// The frame passed the confirmation test and its alignment conditions.
+    pub confirming: bool,
     pub near_top_px: Option<u32>,
     pub corner_exit: Option<String>,
     /// The nearest obstacle and the nearest one in the robot's path (the threat), m.
@@ -61,6 +63,10 @@ pub struct LineLog {
     /// Passing with clearance, when the profile has it on.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pass: Option<hansel_control::clearance::Pass>,
+    /// The pure-pursuit target on the remembered line (forward, left, m) and its
+    /// curvature (1/m), when the line memory is followed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pursuit: Option<[f64; 3]>,
 }
 
 /// A controller event or a world event, in one log.
@@ -159,12 +165,14 @@ impl Episode {
                 source: out.diagnostics.line_source.map(str::to_owned),
                 error: out.diagnostics.lateral_error,
                 near_area_px: out.diagnostics.near_area_px,
+                confirming: out.diagnostics.confirming,
                 near_top_px: out.diagnostics.near_top_px,
                 corner_exit: out.diagnostics.corner_exit.map(str::to_owned),
                 obstacle_m: out.diagnostics.obstacle_m,
                 threat_m: out.diagnostics.threat_m,
                 obstacle_box_px: out.diagnostics.obstacle_box_px,
                 pass: out.diagnostics.pass,
+                pursuit: out.diagnostics.pursuit,
             },
             vo_counts: out.diagnostics.vo_counts,
             keyframes: out.diagnostics.keyframes,
