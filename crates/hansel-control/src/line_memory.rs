@@ -17,8 +17,10 @@
 //! axle (within [`BAND_M`]) that were seen while the robot faced within
 //! [`SAME_WAY_RAD`] of its heading now: after a pivot at a sharp corner, the incoming
 //! segment lies ahead and to the side of the robot, and must not be taken for the way
-//! on. When no remembered point is that far, the line's end (the farthest such point
-//! ahead) is the target: a corner's apex, or where a worn or hidden stretch begins.
+//! on. When none lies at that distance, the nearest one beyond it is the target (at the
+//! start the camera's nearest floor is farther than the look-ahead); when no remembered
+//! point is that far, the line's end (the farthest such point ahead) is the target: a
+//! corner's apex, or where a worn or hidden stretch begins.
 //! Pure pursuit's curvature to the target (x, y) is kappa = 2 y / (x^2 + y^2).
 
 use std::collections::VecDeque;
@@ -126,6 +128,7 @@ impl LineMemory {
     pub fn pursuit(&self, pose: &Pose2, lookahead_m: f64, arrive_m: f64) -> Option<Pursuit> {
         let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
         let mut end: Option<([f64; 2], f64)> = None;
+        let mut beyond: Option<([f64; 2], f64)> = None;
         for [x, y] in self.same_way(pose) {
             if x <= 0.0 {
                 continue;
@@ -136,18 +139,21 @@ impl LineMemory {
                 sx += x;
                 sy += y;
             }
-            if d <= lookahead_m + BAND_M && end.is_none_or(|(_, de)| d > de) {
-                end = Some(([x, y], d));
+            if d <= lookahead_m + BAND_M {
+                if end.is_none_or(|(_, de)| d > de) {
+                    end = Some(([x, y], d));
+                }
+            } else if beyond.is_none_or(|(_, db)| d < db) {
+                beyond = Some(([x, y], d));
             }
         }
-        let (target, is_end) = if n > 0 {
-            ([sx / n as f64, sy / n as f64], false)
-        } else {
-            let (t, d) = end?;
-            if d <= arrive_m {
-                return None;
-            }
-            (t, true)
+        let (target, is_end) = match (n, beyond, end) {
+            (1.., _, _) => ([sx / n as f64, sy / n as f64], false),
+            // Nothing at the look-ahead but the line farther on (the camera's nearest
+            // floor lies beyond it at the start): its nearest point.
+            (0, Some((t, _)), _) => (t, false),
+            (0, None, Some((t, d))) if d > arrive_m => (t, true),
+            _ => return None,
         };
         let d2 = target[0] * target[0] + target[1] * target[1];
         Some(Pursuit {
@@ -232,6 +238,9 @@ mod tests {
         assert!(p.end && (p.target[0] - 0.34).abs() < 1e-6, "{p:?}");
         // Arrived at the end: nothing left ahead.
         assert!(m.pursuit(&Pose2::new(0.33, 0.0, 0.0), 0.5, 0.03).is_none());
+        // Nothing at 0.12 m, the line from 0.25 m on (a start): its nearest point.
+        let p = m.pursuit(&Pose2::IDENTITY, 0.12, 0.03).unwrap();
+        assert!(!p.end && (p.target[0] - 0.25).abs() < 1e-6, "{p:?}");
         // After a pivot of 120 deg the same points lie ahead and to the side, but were
         // seen facing the other way: not the way on.
         assert!(m
