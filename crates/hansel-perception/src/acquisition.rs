@@ -22,10 +22,13 @@
 //! 5. each blob's pixels on every 4th row are back-projected onto the floor and their
 //!    spread measured (the principal axes of their second moments): a painted line is
 //!    long (at least `acquire_min_length_m` along its major axis) and narrow (at most
-//!    `acquire_max_width_m` across it) and bounded by floor on both sides (at most half
-//!    of its row runs end at the image's left or right edge: a sliver of saturated
-//!    floor between the line and the frame's edge is long and narrow too, but the
-//!    frame cuts it), and the blob that is longest on the floor wins;
+//!    `acquire_max_width_m` across its own direction, row by row, the median over its
+//!    rows: a curved line is narrow all along it, though its pixels spread wide across
+//!    the major axis) and bounded by floor on both sides (at most half of its row runs
+//!    end at the image's left or right edge: a sliver of saturated floor between the
+//!    line and the frame's edge is long and narrow too, but the frame cuts it), and the
+//!    most elongated blob (length over width) wins: a band of tinted floor that the
+//!    light lifts over `s_min` may be as long as the line in view, but is wider;
 //! 6. h* is the circular median hue of the winner's pixels.
 //!
 //! A stain, a coloured floor tile or a reflection is not long and narrow on the floor;
@@ -150,7 +153,8 @@ impl LineSearch {
         }
         let floor_px = (FLOOR_COVER * floor_seen as f64) as u32;
         let modes = hue_modes(&hist, p.delta_h, p.near_min_area_px);
-        // 4.-5. Per mode, the longest narrow blob on the floor; the longest of all wins.
+        // 4.-5. Per mode, the most elongated narrow blob on the floor; the most elongated
+        // of all wins.
         let mut best: Option<Acquired> = None;
         for (mode, px) in modes.into_iter().flatten() {
             if px > floor_px {
@@ -176,7 +180,10 @@ impl LineSearch {
                 if s.area_px < p.near_min_area_px {
                     continue;
                 }
-                let Some((length_m, width_m)) = self.floor_extent(s.label, k, mount) else {
+                let Some((length_m, _)) = self.floor_extent(s.label, k, mount) else {
+                    continue;
+                };
+                let Some(width_m) = self.local_width_m(s.label, k, mount) else {
                     continue;
                 };
                 if length_m < p.acquire_min_length_m
@@ -185,14 +192,14 @@ impl LineSearch {
                 {
                     continue;
                 }
-                if winner.is_none_or(|(l, ..)| length_m > l) {
+                if winner.is_none_or(|(l, w, ..)| length_m / width_m > l / w) {
                     winner = Some((length_m, width_m, s.area_px, s.label));
                 }
             }
             let Some((length_m, width_m, area_px, label)) = winner else {
                 continue;
             };
-            if best.is_some_and(|b| b.length_m >= length_m) {
+            if best.is_some_and(|b| b.length_m / b.width_m >= length_m / width_m) {
                 continue;
             }
             // 6. Its hue.
@@ -224,6 +231,68 @@ impl LineSearch {
             cut += (x0 == 0 || x1 >= w) as u32;
         });
         2 * cut > runs
+    }
+
+    /// The median over blob `label`'s rows (every 4th) of its width on the floor across
+    /// its own direction there: the row's pixels' lateral extent on the floor times the
+    /// cosine of the angle, on the floor, from the previous sampled row's centre to this
+    /// one's. A painted line is narrow everywhere along it, curved or not; a band of
+    /// floor that its lighting lifts over the saturation floor runs across the view and
+    /// is as wide as the view. `None` for fewer than 3 rows.
+    fn local_width_m(&self, label: u32, k: &Intrinsics, mount: &CameraMount) -> Option<f64> {
+        const ROWS: usize = 128;
+        let mut widths = [0.0f64; ROWS];
+        let mut n = 0usize;
+        // The row being summed: (y, pixels, sum of x), and the last finished row's
+        // centre on the floor.
+        let mut row: Option<(usize, usize, usize)> = None;
+        let mut prev: Option<[f64; 2]> = None;
+        let row0 = self.row0;
+        let mut finish = |(y, count, sum_x): (usize, usize, usize), prev: &mut Option<[f64; 2]>| {
+            let v = (row0 + y) as f64 + 0.5;
+            let u = sum_x as f64 / count as f64 + 0.5;
+            let (Some(c), Some(a), Some(b)) = (
+                mount.floor_point(k, u, v),
+                mount.floor_point(k, u - 0.5, v),
+                mount.floor_point(k, u + 0.5, v),
+            ) else {
+                return;
+            };
+            let cut_m = count as f64 * (a[1] - b[1]).abs();
+            if let Some(p) = *prev {
+                let (df, dl) = (c[0] - p[0], c[1] - p[1]);
+                let cos = df.abs() / df.hypot(dl).max(1e-9);
+                if n < ROWS {
+                    widths[n] = cut_m * cos;
+                    n += 1;
+                }
+            }
+            *prev = Some(c);
+        };
+        self.cc.for_each_run(label, |y, x0, x1| {
+            if y % 4 != 0 {
+                return;
+            }
+            let px = x1 - x0;
+            let sum = (x0 + x1 - 1) * px / 2;
+            row = match row {
+                Some((ry, c, s)) if ry == y => Some((ry, c + px, s + sum)),
+                Some(done) => {
+                    finish(done, &mut prev);
+                    Some((y, px, sum))
+                }
+                None => Some((y, px, sum)),
+            };
+        });
+        if let Some(done) = row {
+            finish(done, &mut prev);
+        }
+        if n < 2 {
+            return None;
+        }
+        let w = &mut widths[..n];
+        w.sort_by(f64::total_cmp);
+        Some(w[n / 2])
     }
 
     /// The extent of blob `label` on the floor: the spread of its pixels (every 4th row,

@@ -173,10 +173,15 @@ fn the_line_search_passes_over_a_saturated_floor_of_long_narrow_pieces() {
     // start: found. Pair 21: a bright magenta concrete floor, half of it not yet gated
     // in on the first frames, and the line curving out of view at the start: nothing
     // line-like in view of a robot standing there (in the closed loop the acquisition
-    // turn brings it in), but never the floor.
+    // turn brings it in), but never the floor. Pair 57 (random campaign 1001, after
+    // the width of a blob was read across its own direction): a violet concrete floor
+    // whose far part the light lifts over s_min, a band 0.26 m long and 0.11 m wide
+    // on the floor, beside a yellow-green line curving away, 0.24 m long in view and
+    // 6 cm wide: the more elongated wins.
     let cases = [
         (1446545771916458, Pose2::new(0.9083, -1.3181, 3.0258), true),
         (8696562099777518, Pose2::new(0.9032, 0.5262, 1.7030), false),
+        (3564025928008504, Pose2::new(1.2716, -0.1537, 0.9935), true),
     ];
     for (seed, pose, in_view) in cases {
         let family = hansel_sim::gen::CourseFamily::Smooth;
