@@ -288,10 +288,10 @@ impl ObstacleMemory {
     /// covers now.
     pub fn guard(&self, pose: &Pose2, cmd: WheelCommand, margin_m: f64) -> (WheelCommand, Guarded) {
         let now = self.covered(pose, margin_m);
-        let clear = |c: &WheelCommand| {
-            let n = self.swept(pose, c, margin_m);
-            n == 0 || n < now
-        };
+        // No more than now: a robot whose grown footprint already touches a cell (a
+        // box it passes, a speck of depth noise that stays remembered) may still move
+        // in any way that does not press further in; `<` would stop it for good.
+        let clear = |c: &WheelCommand| self.swept(pose, c, margin_m) <= now;
         if clear(&cmd) {
             return (cmd, Guarded::Clear);
         }
@@ -362,6 +362,17 @@ mod tests {
         let (cmd, g) = m.guard(&Pose2::IDENTITY, spin_left, 0.01);
         assert_eq!(g, Guarded::BackedOff, "{cmd:?}");
         assert!(cmd.left < 0.0 && cmd.right < 0.0);
+        // A speck under the robot's middle, where no motion takes the footprint off it:
+        // any command that presses no further in still goes (it used to stop for good).
+        let m = memory_with_box([0.0, 0.0], 0.005);
+        let n = m.covered(&Pose2::IDENTITY, 0.01);
+        assert!(n > 0);
+        let ahead = WheelCommand::new(0.3, 0.3);
+        assert_eq!(
+            m.guard(&Pose2::IDENTITY, ahead, 0.01),
+            (ahead, Guarded::Clear)
+        );
+        assert_eq!(m.guard(&Pose2::IDENTITY, spin_left, 0.01).1, Guarded::Clear);
     }
 
     #[test]

@@ -67,6 +67,9 @@ pub struct LineLog {
     /// curvature (1/m), when the line memory is followed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pursuit: Option<[f64; 3]>,
+    /// What the obstacle memory's guard did to the command, if anything.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub guard: Option<String>,
 }
 
 /// A controller event or a world event, in one log.
@@ -173,6 +176,7 @@ impl Episode {
                 obstacle_box_px: out.diagnostics.obstacle_box_px,
                 pass: out.diagnostics.pass,
                 pursuit: out.diagnostics.pursuit,
+                guard: out.diagnostics.guard.clone(),
             },
             vo_counts: out.diagnostics.vo_counts,
             keyframes: out.diagnostics.keyframes,
