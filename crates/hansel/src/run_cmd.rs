@@ -205,9 +205,14 @@ fn write_overlay(ep: &Episode, path: &Path) -> Result<()> {
             tint(&mut rgb, off * w + j, [0, 255, 0]);
         }
     }
+    // The far field runs only on a frame whose near blob is too small; otherwise its
+    // mask is an older frame's.
+    let far_ran = ep
+        .last_output()
+        .is_some_and(|o| o.diagnostics.line_source != Some("near"));
     let far = t.far_mask();
     for (j, &m) in far.iter().enumerate() {
-        if m != 0 && j < w * h {
+        if far_ran && m != 0 && j < w * h {
             tint(&mut rgb, j, [0, 80, 255]);
         }
     }
