@@ -252,15 +252,7 @@ impl CueBuilder {
         }
         match line.near_line.filter(|_| cue.source == LineSource::Near) {
             Some(nl) => {
-                let mut paint = FloorPoints::default();
-                for p in nl.points.as_slice() {
-                    let p = [p[0] as f64, p[1] as f64];
-                    if !obstacles
-                        .is_some_and(|m| m.near(obstacle_pose, p, PAINT_CLEAR_OF_OBSTACLE_M))
-                    {
-                        paint.push(p);
-                    }
-                }
+                let paint = paint_points(&nl.points, obstacles, obstacle_pose);
                 self.memory.observe(now, pose, &paint, lf.memory_s)
             }
             None => self.memory.forget(now, pose, lf.memory_s),
@@ -444,6 +436,24 @@ fn incoming_error(b: &BlobStats, exit: Side, width: u32, half_line_px: f64) -> f
     (x - half) / half
 }
 
+/// The line points (robot frame) that are paint: those farther than
+/// [`PAINT_CLEAR_OF_OBSTACLE_M`] from every cell `obstacles` remembers (seen from
+/// `pose`, its frame); all of them without the memory.
+pub fn paint_points(
+    points: &FloorPoints,
+    obstacles: Option<&ObstacleMemory>,
+    pose: &Pose2,
+) -> FloorPoints {
+    let mut paint = FloorPoints::default();
+    for p in points.as_slice() {
+        let p = [p[0] as f64, p[1] as f64];
+        if !obstacles.is_some_and(|m| m.near(pose, p, PAINT_CLEAR_OF_OBSTACLE_M)) {
+            paint.push(p);
+        }
+    }
+    paint
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -458,5 +468,26 @@ mod tests {
         assert_eq!(half_line_px(&small, &m, 0.05), Some(28.0));
         // A line 8 cm wide.
         assert_eq!(half_line_px(&k, &m, 0.08), Some(88.0));
+    }
+
+    #[test]
+    fn line_points_where_an_object_stands_are_not_paint() {
+        // A box of half side 5 cm at (0.5, 0.2) in the odometry frame; the robot at
+        // (0.1, 0) facing +x, so the box is 0.4 m ahead and 0.2 m left.
+        let m = crate::obstacle_memory::memory_with_box([0.5, 0.2], 0.05);
+        let pose = Pose2::new(0.1, 0.0, 0.0);
+        let mut seen = FloorPoints::default();
+        // The line straight ahead, and a foot's points along the box's near face.
+        for i in 0..10 {
+            seen.push([0.3 + 0.02 * i as f64, 0.0]);
+        }
+        for y in [0.16, 0.18, 0.2, 0.22] {
+            seen.push([0.34, y]);
+        }
+        let paint = paint_points(&seen, Some(&m), &pose);
+        assert_eq!(paint.len(), 10);
+        assert!(paint.as_slice().iter().all(|p| p[1] == 0.0));
+        // Without the memory every point is kept.
+        assert_eq!(paint_points(&seen, None, &pose).len(), 14);
     }
 }
