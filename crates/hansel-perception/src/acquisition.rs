@@ -24,7 +24,8 @@
 //!    long (at least `acquire_min_length_m` along its major axis) and narrow (at most
 //!    `acquire_max_width_m` across its own direction, row by row, the median over its
 //!    rows: a curved line is narrow all along it, though its pixels spread wide across
-//!    the major axis) and bounded by floor on both sides (at most half of its row runs
+//!    the major axis; but not thinner than `acquire_min_width_m`, a seam or a glint)
+//!    and bounded by floor on both sides (at most half of its row runs
 //!    end at the image's left or right edge: a sliver of saturated floor between the
 //!    line and the frame's edge is long and narrow too, but the frame cuts it), and the
 //!    most elongated blob (length over width) wins: a band of tinted floor that the
@@ -188,6 +189,7 @@ impl LineSearch {
                 };
                 if length_m < p.acquire_min_length_m
                     || width_m > p.acquire_max_width_m
+                    || width_m < p.acquire_min_width_m
                     || self.cut_by_frame(s.label)
                 {
                     continue;

@@ -92,8 +92,11 @@ pub struct PerceptionParams {
     /// Acquisition (`hue_seed = line_blob` with h* unknown): a blob is line-like when it
     /// is at least this long on the floor ...
     pub acquire_min_length_m: f64,
-    /// ... and at most this wide (a 3-8 cm line, seen partly across).
+    /// ... and at most this wide (a 3-8 cm line, seen partly across) ...
     pub acquire_max_width_m: f64,
+    /// ... and at least this wide across its own direction: half the narrowest line
+    /// PROTOCOL.md section 7 paints; a thinner streak is a seam, a crack or a glint.
+    pub acquire_min_width_m: f64,
 
     // ---- floor model (Eq. row_ema, plane fit, floor gate)
     /// alpha_g, EMA weight of the per-row floor depth (paper 0.05).
@@ -200,6 +203,7 @@ impl Default for PerceptionParams {
             line_rgb: None,
             acquire_min_length_m: 0.12,
             acquire_max_width_m: 0.15,
+            acquire_min_width_m: 0.015,
             floor_alpha: 0.05,
             floor_warmup_frames: 20,
             plane_every_frames: 3,
@@ -395,6 +399,17 @@ impl PerceptionParams {
             p.acquire_max_width_m.is_finite() && (0.01..=2.0).contains(&p.acquire_max_width_m),
             "acquire_max_width_m",
             || format!("{} not in [0.01, 2] m", p.acquire_max_width_m),
+        )?;
+        check(
+            p.acquire_min_width_m.is_finite()
+                && (0.0..p.acquire_max_width_m).contains(&p.acquire_min_width_m),
+            "acquire_min_width_m",
+            || {
+                format!(
+                    "{} not in [0, acquire_max_width_m = {})",
+                    p.acquire_min_width_m, p.acquire_max_width_m
+                )
+            },
         )?;
         if let Some(d) = p.far_delta_h {
             check(

@@ -177,14 +177,37 @@ fn the_line_search_passes_over_a_saturated_floor_of_long_narrow_pieces() {
     // the width of a blob was read across its own direction): a violet concrete floor
     // whose far part the light lifts over s_min, a band 0.26 m long and 0.11 m wide
     // on the floor, beside a yellow-green line curving away, 0.24 m long in view and
-    // 6 cm wide: the more elongated wins.
+    // 6 cm wide: the more elongated wins. Pair 2 of random campaign 5005: a streak of
+    // the beige floor 8 mm wide and 0.15 m long, more elongated than the green line
+    // beside it, but no painted line is that thin.
+    use hansel_sim::gen::CourseFamily::{Mixed, Smooth};
     let cases = [
-        (1446545771916458, Pose2::new(0.9083, -1.3181, 3.0258), true),
-        (8696562099777518, Pose2::new(0.9032, 0.5262, 1.7030), false),
-        (3564025928008504, Pose2::new(1.2716, -0.1537, 0.9935), true),
+        (
+            1446545771916458,
+            Smooth,
+            Pose2::new(0.9083, -1.3181, 3.0258),
+            true,
+        ),
+        (
+            8696562099777518,
+            Smooth,
+            Pose2::new(0.9032, 0.5262, 1.7030),
+            false,
+        ),
+        (
+            3564025928008504,
+            Smooth,
+            Pose2::new(1.2716, -0.1537, 0.9935),
+            true,
+        ),
+        (
+            3086093505733578,
+            Mixed,
+            Pose2::new(-0.4433, 0.4488, 0.5870),
+            true,
+        ),
     ];
-    for (seed, pose, in_view) in cases {
-        let family = hansel_sim::gen::CourseFamily::Smooth;
+    for (seed, family, pose, in_view) in cases {
         let c = hansel_sim::gen::course::generate_course(seed, family).unwrap();
         let w = hansel_sim::gen::world::generate_world(seed, &c.course).unwrap();
         let [r, g, b] = c.file.line_rgb;
