@@ -26,6 +26,8 @@
 
 use hansel_core::is_valid_depth;
 
+use crate::components::zero_prefix;
+
 /// Rows outside the colour mask that end an object's column (the colour at its edge is
 /// blended for a pixel or two), pixels.
 pub const GAP_ROWS: u8 = 3;
@@ -35,6 +37,9 @@ pub const GAP_ROWS: u8 = 3;
 pub struct FootFilter {
     /// Rows left before the column disarms (0: disarmed).
     armed: Vec<u8>,
+    /// Columns armed after the last row: while none is, a row costs only its colour
+    /// mask's set stretches (the line), skipped to a word at a time.
+    n_armed: usize,
 }
 
 impl FootFilter {
@@ -46,6 +51,7 @@ impl FootFilter {
     pub fn start(&mut self, width: usize) {
         self.armed.clear();
         self.armed.resize(width, 0);
+        self.n_armed = 0;
     }
 
     /// One row, after the next farther one: `color` its colour mask, `gated` that mask
@@ -63,6 +69,25 @@ impl FootFilter {
         let Some((col, rc, off)) = plane else {
             return 0;
         };
+        let stands = |u: usize| {
+            let z = depth_m[u];
+            is_valid_depth(z) && z * (col[u] + rc) + off > arm_height_m
+        };
+        if self.n_armed == 0 {
+            // Nothing to clear: only what stands up arms its column.
+            let mut u = 0;
+            while u < color.len() {
+                u += zero_prefix(&color[u..]);
+                while u < color.len() && color[u] != 0 {
+                    if gated[u] == 0 && stands(u) {
+                        self.armed[u] = GAP_ROWS;
+                        self.n_armed += 1;
+                    }
+                    u += 1;
+                }
+            }
+            return 0;
+        }
         // Armed columns mark their gated pixels (255 -> 1: foot) ...
         for (u, ((a, &c), g)) in self
             .armed
@@ -74,8 +99,7 @@ impl FootFilter {
             if c == 0 {
                 *a = a.saturating_sub(1);
             } else if *g == 0 {
-                let z = depth_m[u];
-                if is_valid_depth(z) && z * (col[u] + rc) + off > arm_height_m {
+                if stands(u) {
                     *a = GAP_ROWS;
                 }
             } else if *a > 0 {
@@ -99,6 +123,7 @@ impl FootFilter {
             }
             u = end;
         }
+        self.n_armed = self.armed.iter().filter(|&&a| a > 0).count();
         cleared
     }
 }
