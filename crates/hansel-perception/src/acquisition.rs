@@ -28,8 +28,9 @@
 //!    and bounded by floor on both sides (at most half of its row runs
 //!    end at the image's left or right edge: a sliver of saturated floor between the
 //!    line and the frame's edge is long and narrow too, but the frame cuts it), and the
-//!    most elongated blob (length over width) wins: a band of tinted floor that the
-//!    light lifts over `s_min` may be as long as the line in view, but is wider;
+//!    blob that is longest on the floor wins (a band of tinted floor that the light lifts
+//!    over `s_min` may be as long as the line in view, but is wider than any painted
+//!    line: ranked by elongation instead, a short streak of another hue beat the line);
 //! 6. h* is the circular median hue of the winner's pixels.
 //!
 //! A stain, a coloured floor tile or a reflection is not long and narrow on the floor;
@@ -154,8 +155,7 @@ impl LineSearch {
         }
         let floor_px = (FLOOR_COVER * floor_seen as f64) as u32;
         let modes = hue_modes(&hist, p.delta_h, p.near_min_area_px);
-        // 4.-5. Per mode, the most elongated narrow blob on the floor; the most elongated
-        // of all wins.
+        // 4.-5. Per mode, the longest narrow blob on the floor; the longest of all wins.
         let mut best: Option<Acquired> = None;
         for (mode, px) in modes.into_iter().flatten() {
             if px > floor_px {
@@ -194,14 +194,14 @@ impl LineSearch {
                 {
                     continue;
                 }
-                if winner.is_none_or(|(l, w, ..)| length_m / width_m > l / w) {
+                if winner.is_none_or(|(l, ..)| length_m > l) {
                     winner = Some((length_m, width_m, s.area_px, s.label));
                 }
             }
             let Some((length_m, width_m, area_px, label)) = winner else {
                 continue;
             };
-            if best.is_some_and(|b| b.length_m / b.width_m >= length_m / width_m) {
+            if best.is_some_and(|b| b.length_m >= length_m) {
                 continue;
             }
             // 6. Its hue.

@@ -92,7 +92,8 @@ pub struct PerceptionParams {
     /// Acquisition (`hue_seed = line_blob` with h* unknown): a blob is line-like when it
     /// is at least this long on the floor ...
     pub acquire_min_length_m: f64,
-    /// ... and at most this wide (a 3-8 cm line, seen partly across) ...
+    /// ... and at most this wide across its own direction (a line of PROTOCOL.md
+    /// section 7 is 3-8 cm wide; 2 cm to spare for the blur and the mask's edges) ...
     pub acquire_max_width_m: f64,
     /// ... and at least this wide across its own direction: half the narrowest line
     /// PROTOCOL.md section 7 paints; a thinner streak is a seam, a crack or a glint.
@@ -202,7 +203,7 @@ impl Default for PerceptionParams {
             hue_circular: false,
             line_rgb: None,
             acquire_min_length_m: 0.12,
-            acquire_max_width_m: 0.15,
+            acquire_max_width_m: 0.10,
             acquire_min_width_m: 0.015,
             floor_alpha: 0.05,
             floor_warmup_frames: 20,

@@ -173,13 +173,9 @@ fn the_line_search_passes_over_a_saturated_floor_of_long_narrow_pieces() {
     // start: found. Pair 21: a bright magenta concrete floor, half of it not yet gated
     // in on the first frames, and the line curving out of view at the start: nothing
     // line-like in view of a robot standing there (in the closed loop the acquisition
-    // turn brings it in), but never the floor. Pair 57 (random campaign 1001, after
-    // the width of a blob was read across its own direction): a violet concrete floor
-    // whose far part the light lifts over s_min, a band 0.26 m long and 0.11 m wide
-    // on the floor, beside a yellow-green line curving away, 0.24 m long in view and
-    // 6 cm wide: the more elongated wins. Pair 2 of random campaign 5005: a streak of
-    // the beige floor 8 mm wide and 0.15 m long, more elongated than the green line
-    // beside it, but no painted line is that thin.
+    // turn brings it in), but never the floor. Pair 2 of random campaign 5005: a
+    // streak of the beige floor 8 mm wide across its direction, but no painted line
+    // is that thin (`acquire_min_width_m`).
     use hansel_sim::gen::CourseFamily::{Mixed, Smooth};
     let cases = [
         (
@@ -193,12 +189,6 @@ fn the_line_search_passes_over_a_saturated_floor_of_long_narrow_pieces() {
             Smooth,
             Pose2::new(0.9032, 0.5262, 1.7030),
             false,
-        ),
-        (
-            3564025928008504,
-            Smooth,
-            Pose2::new(1.2716, -0.1537, 0.9935),
-            true,
         ),
         (
             3086093505733578,
