@@ -1,6 +1,7 @@
 //! Hostile profiles: random mutations of the built-in ones, and random text, never
 //! panic; whatever is accepted builds a controller within a bounded allocation; an
-//! oversized file is refused without being read whole.
+//! oversized file is refused without being read whole. The development profiles of
+//! docs/results.md are `tuned` plus exactly their options.
 
 use hansel_control::params::PROFILES;
 use hansel_control::{ControlParams, Controller};
@@ -63,6 +64,31 @@ fn the_built_in_profiles_survive_their_own_printing() {
             p
         );
     }
+}
+
+#[test]
+fn the_development_profiles_are_tuned_plus_their_options() {
+    // docs/results.md measures them under these names; they must load, and hold
+    // `tuned`'s values everywhere but in the options they are about.
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/profiles/development");
+    let tuned = ControlParams::load("tuned").unwrap();
+    let g = ControlParams::load(&format!("{dir}/generalise.toml")).unwrap();
+    let f = ControlParams::load(&format!("{dir}/gf.toml")).unwrap();
+    let mut expect = tuned.clone();
+    expect.profile = "generalise".into();
+    expect.perception.hue_seed = hansel_perception::HueSeed::LineBlob;
+    expect.perception.hue_circular = true;
+    expect.perception.far_delta_h = Some(12.0);
+    expect.line_following.method = hansel_control::params::Follower::Memory;
+    expect.line_following.lookahead_m = 0.12;
+    expect.line_following.curve_slowdown_m = 0.25;
+    expect.recovery.acquire_heading_limit_deg = 100.0;
+    expect.safety.obstacle_memory_s = 10.0;
+    assert_eq!(g, expect);
+    expect.profile = "gf".into();
+    expect.perception.remove_object_feet = true;
+    expect.perception.learn_line_width = true;
+    assert_eq!(f, expect);
 }
 
 #[test]
