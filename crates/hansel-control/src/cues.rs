@@ -162,11 +162,11 @@ impl CueBuilder {
             last_command,
             pose,
             wheel_pose,
-            following,
+            following: _,
             obstacles,
         } = *a;
         let mut cue = self.line(line);
-        cue.pursuit = self.pursue(stamp, line, &cue, &wheel_pose, following, obstacles, &pose);
+        cue.pursuit = self.pursue(a, &cue);
         let pass = self.check_pass(stamp, cue.pursuit.as_ref(), obstacles, &pose, &wheel_pose);
         self.last_pass = pass;
         let mut threat_beyond_m = 0.0;
@@ -228,33 +228,28 @@ impl CueBuilder {
     /// `method = memory`: the line memory, updated with this frame's line points while
     /// the near blob is followed, and its pursuit target. The memory is dropped while
     /// the decision layer recovers: what it holds is then stale. With the obstacle
-    /// memory, points within [`PAINT_CLEAR_OF_OBSTACLE_M`] of a remembered obstacle
-    /// (seen from `obstacle_pose`, its frame) are not kept: paint is never where an
-    /// object stands, and the foot of one of the line's hue passes the floor gate.
-    #[allow(clippy::too_many_arguments)]
-    fn pursue(
-        &mut self,
-        now: Stamp,
-        line: &LineObservation,
-        cue: &LineCue,
-        pose: &Pose2,
-        following: bool,
-        obstacles: Option<&ObstacleMemory>,
-        obstacle_pose: &Pose2,
-    ) -> Option<crate::line_memory::Pursuit> {
+    /// memory, points within [`PAINT_CLEAR_OF_OBSTACLE_M`] of a remembered obstacle are
+    /// not kept: paint is never where an object stands, and the foot of one of the
+    /// line's hue passes the floor gate. The line memory is kept in the wheels' frame
+    /// (`wheel_pose`), the obstacle memory in the controller's (`pose`).
+    fn pursue(&mut self, a: &Analyzed, cue: &LineCue) -> Option<Pursuit> {
         let lf = &self.p.line_following;
         if lf.method != Follower::Memory {
             return None;
         }
-        if !following {
+        if !a.following {
             self.memory.clear();
             return None;
         }
-        match line.near_line.filter(|_| cue.source == LineSource::Near) {
-            Some(nl) => {
-                let paint = paint_points(&nl.points, obstacles, obstacle_pose);
-                self.memory.observe(now, pose, &paint, lf.memory_s)
-            }
+        let (now, pose) = (a.stamp, &a.wheel_pose);
+        match a.line.near_line.filter(|_| cue.source == LineSource::Near) {
+            Some(nl) => match a.obstacles {
+                Some(m) => {
+                    let paint = paint_points(&nl.points, m, &a.pose);
+                    self.memory.observe(now, pose, &paint, lf.memory_s)
+                }
+                None => self.memory.observe(now, pose, &nl.points, lf.memory_s),
+            },
             None => self.memory.forget(now, pose, lf.memory_s),
         }
         self.memory.pursuit(pose, lf.lookahead_m, lf.end_arrive_m)
@@ -438,16 +433,12 @@ fn incoming_error(b: &BlobStats, exit: Side, width: u32, half_line_px: f64) -> f
 
 /// The line points (robot frame) that are paint: those farther than
 /// [`PAINT_CLEAR_OF_OBSTACLE_M`] from every cell `obstacles` remembers (seen from
-/// `pose`, its frame); all of them without the memory.
-pub fn paint_points(
-    points: &FloorPoints,
-    obstacles: Option<&ObstacleMemory>,
-    pose: &Pose2,
-) -> FloorPoints {
+/// `pose`, its frame).
+pub fn paint_points(points: &FloorPoints, obstacles: &ObstacleMemory, pose: &Pose2) -> FloorPoints {
     let mut paint = FloorPoints::default();
     for p in points.as_slice() {
         let p = [p[0] as f64, p[1] as f64];
-        if !obstacles.is_some_and(|m| m.near(pose, p, PAINT_CLEAR_OF_OBSTACLE_M)) {
+        if !obstacles.near(pose, p, PAINT_CLEAR_OF_OBSTACLE_M) {
             paint.push(p);
         }
     }
@@ -484,10 +475,11 @@ mod tests {
         for y in [0.16, 0.18, 0.2, 0.22] {
             seen.push([0.34, y]);
         }
-        let paint = paint_points(&seen, Some(&m), &pose);
+        let paint = paint_points(&seen, &m, &pose);
         assert_eq!(paint.len(), 10);
         assert!(paint.as_slice().iter().all(|p| p[1] == 0.0));
-        // Without the memory every point is kept.
-        assert_eq!(paint_points(&seen, None, &pose).len(), 14);
+        // With the box elsewhere every point is kept.
+        let far = crate::obstacle_memory::memory_with_box([-1.0, -1.0], 0.05);
+        assert_eq!(paint_points(&seen, &far, &pose).len(), 14);
     }
 }
