@@ -25,7 +25,7 @@
 //! at most `blind_row_max_valid_fraction` is "depth-blind", where the floor gate passes
 //! and colour alone decides: no depth evidence exists there either way.
 
-use hansel_core::{is_valid_depth, Intrinsics};
+use hansel_core::{is_valid_depth, CameraMount, Intrinsics};
 use nalgebra::{Matrix3, SymmetricEigen};
 
 use crate::components::zero_prefix;
@@ -45,6 +45,20 @@ impl FloorPlane {
     /// The camera's height above the floor: the distance from the origin to the plane.
     pub fn camera_height_m(&self) -> f64 {
         self.offset_m
+    }
+    /// The floor as the camera `mount` sees it when the robot stands on it level:
+    /// world up in camera axes, at the mount's height.
+    pub fn of_mount(mount: &CameraMount) -> FloorPlane {
+        let up = mount.rotation(0.0).transpose() * nalgebra::Vector3::z();
+        FloorPlane {
+            normal: [up[0], up[1], up[2]],
+            offset_m: mount.height_m,
+        }
+    }
+    /// Angle between this plane's normal and `other`'s, degrees.
+    pub fn tilt_from_deg(&self, other: &FloorPlane) -> f64 {
+        let c: f64 = (0..3).map(|k| self.normal[k] * other.normal[k]).sum();
+        c.clamp(-1.0, 1.0).acos().to_degrees()
     }
     /// Signed distance of a camera-frame point from the plane (positive on the camera's side).
     pub fn residual_m(&self, p: [f64; 3]) -> f64 {
@@ -74,6 +88,8 @@ pub struct FloorModel {
     row_mad: Vec<f32>,
     row_blind: Vec<bool>,
     plane: Option<FloorPlane>,
+    /// The mount's plane (`floor_prior_max_tilt_deg`), if a prior is used.
+    prior: Option<FloorPlane>,
     // Per-pixel plane coefficient n . (xr, yr, 1) = col_coef[u] + row_coef[v].
     col_coef: Vec<f32>,
     row_coef: Vec<f32>,
@@ -103,6 +119,7 @@ impl FloorModel {
             row_mad: vec![f32::NAN; h],
             row_blind: vec![true; h],
             plane: None,
+            prior: None,
             col_coef: vec![0.0; w],
             row_coef: vec![0.0; h],
             frames: 0,
@@ -110,6 +127,12 @@ impl FloorModel {
             stats: RowStats::new(w),
             cand: Vec::with_capacity(w * h),
         })
+    }
+
+    /// Takes `prior` as the plane the fit starts from and may not stray from
+    /// (`floor_prior_max_tilt_deg`); `None` = the paper's unconstrained fit.
+    pub fn set_prior(&mut self, prior: Option<FloorPlane>) {
+        self.prior = prior;
     }
 
     /// Forgets everything learnt (a new run).
@@ -215,7 +238,17 @@ impl FloorModel {
         let w = self.width;
         self.cand.clear();
         let tau = p.plane_tau_m;
-        let prev = self.plane.map(|pl| pl.offset_m as f32);
+        // The previous plane, else the prior: the first fit's candidates are then
+        // floor by the mount's geometry, not whatever fills most of a row.
+        let prev = match (self.plane, self.prior) {
+            (Some(pl), _) => Some(pl.offset_m as f32),
+            (None, Some(pr)) => {
+                self.set_coefficients(&pr);
+                Some(pr.offset_m as f32)
+            }
+            (None, None) => None,
+        };
+        let by_plane_only = self.prior.is_some();
         // Candidates on every 2nd row and column: a quarter of the image still holds
         // some 70 000 floor pixels, which the stride below thins to plane_max_points.
         for (r, &g) in self.g.iter().enumerate().step_by(2) {
@@ -228,8 +261,10 @@ impl FloorModel {
                 // Within tau of the row model, and (once there is a plane) within tau of
                 // it too: a wall or a box that fills most of a row moves that row's
                 // median onto itself, and only the plane tells its pixels from floor.
+                // With the mount's prior the plane alone decides: the row model of
+                // such a row would refuse the floor beside the box.
                 if is_valid_depth(z)
-                    && (z - g).abs() < tau
+                    && (by_plane_only || (z - g).abs() < tau)
                     && prev.is_none_or(|d| (z * (self.col_coef[u] + rc) + d).abs() < tau)
                 {
                     // Row and column packed (no division to unpack them).
@@ -288,18 +323,36 @@ impl FloorModel {
             nrm = [-nrm[0], -nrm[1], -nrm[2]];
             d = -d;
         }
-        self.plane = Some(FloorPlane {
+        let plane = FloorPlane {
             normal: nrm,
             offset_m: d,
-        });
-        let nf = [nrm[0] as f32, nrm[1] as f32, nrm[2] as f32];
+        };
+        if let Some(pr) = self.prior {
+            if plane.tilt_from_deg(&pr) > p.floor_prior_max_tilt_deg
+                || (plane.offset_m - pr.offset_m).abs() > p.floor_prior_max_height_m
+            {
+                // Refused: the coefficients go back to the plane kept (the prior's
+                // were set above when there was none).
+                if let Some(kept) = self.plane {
+                    self.set_coefficients(&kept);
+                }
+                return;
+            }
+        }
+        self.plane = Some(plane);
+        self.set_coefficients(&plane);
+        self.last_fit_points = m as u32;
+    }
+
+    /// The per-pixel coefficients of `plane` (`plane_row`).
+    fn set_coefficients(&mut self, plane: &FloorPlane) {
+        let nf = plane.normal.map(|v| v as f32);
         for (cc, &x) in self.col_coef.iter_mut().zip(&self.xr) {
             *cc = nf[0] * x;
         }
         for (rc, &y) in self.row_coef.iter_mut().zip(&self.yr) {
             *rc = nf[1] * y + nf[2];
         }
-        self.last_fit_points = m as u32;
     }
 
     /// The fitted plane as per-pixel coefficients: `(col, row, offset)` with the plane's
@@ -441,6 +494,65 @@ impl FloorModel {
 mod tests {
     use super::*;
 
+    /// The protocol camera's view of a flat floor: z-depth per row (0 above the horizon).
+    fn floor_depth() -> Vec<f32> {
+        let (pitch, hgt) = (25f64.to_radians(), 0.2);
+        let mut depth = vec![0.0f32; 640 * 480];
+        for v in 0..480 {
+            let below = pitch + ((v as f64 - 240.0) / 617.0).atan();
+            if below <= 0.01 {
+                continue;
+            }
+            let z = hgt / below.sin() * (below - pitch).cos();
+            depth[v * 640..(v + 1) * 640].fill(z as f32);
+        }
+        depth
+    }
+
+    /// A start facing a box that fills the right three fifths of the view from 0.35 m:
+    /// its face holds most of every row it reaches, so the row medians are its depth.
+    /// The unconstrained fit tilts onto it; with the mount's plane as prior the fit is
+    /// the floor's, and the gate passes the floor beside the box and refuses the face.
+    #[test]
+    fn the_mount_prior_keeps_the_plane_on_the_floor_beside_a_near_box() {
+        let k = Intrinsics::paper();
+        let mut depth = floor_depth();
+        for v in 0..480 {
+            for u in 256..640 {
+                let z = &mut depth[v * 640 + u];
+                if *z == 0.0 || *z > 0.35 {
+                    *z = 0.35;
+                }
+            }
+        }
+        let mount = FloorPlane::of_mount(&CameraMount::protocol());
+        let fit = |prior: bool| {
+            let mut p = PerceptionParams::default();
+            if prior {
+                p.floor_prior_max_tilt_deg = 10.0;
+            }
+            let mut f = FloorModel::new(&k).unwrap();
+            f.set_prior(prior.then_some(mount));
+            for _ in 0..7 {
+                f.update(&depth, &p).unwrap();
+            }
+            (f, p)
+        };
+        let (free, _) = fit(false);
+        let tilt = free.plane().unwrap().tilt_from_deg(&mount);
+        assert!(
+            tilt > 10.0,
+            "the unconstrained fit stays on the floor ({tilt} deg)"
+        );
+        let (f, p) = fit(true);
+        let plane = f.plane().unwrap();
+        assert!(plane.tilt_from_deg(&mount) < 1.5, "{plane:?}");
+        assert!((plane.camera_height_m() - 0.2).abs() < 0.005, "{plane:?}");
+        let gate = p.floor_gate_for(Default::default());
+        assert!(f.is_floor(&depth, 100, 300, gate), "floor beside the box");
+        assert!(!f.is_floor(&depth, 400, 240, gate), "the box's face");
+    }
+
     /// A synthetic flat floor seen by the paper's camera: the fitted plane gives the
     /// camera height and the normal, and rows beyond the horizon stay unknown.
     #[test]
@@ -462,6 +574,7 @@ mod tests {
         let p = PerceptionParams::default();
         f.update(&depth, &p).unwrap();
         let plane = f.plane().unwrap();
+        assert!(plane.tilt_from_deg(&FloorPlane::of_mount(&CameraMount::protocol())) < 0.01);
         assert!((plane.camera_height_m() - 0.2).abs() < 1e-4, "{plane:?}");
         // The floor normal in the camera frame points up-and-back: (0, -cos, -sin)(pitch).
         assert!((plane.normal[1] + pitch.cos()).abs() < 1e-3, "{plane:?}");

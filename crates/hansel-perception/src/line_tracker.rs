@@ -185,8 +185,12 @@ impl LineTracker {
         let (w, h) = (k.width as usize, k.height as usize);
         let half = h / 2;
         let line_width_m = params.line_width_m;
+        let mut floor = FloorModel::new(k)?;
+        floor.set_prior(
+            (params.floor_prior_max_tilt_deg > 0.0).then(|| FloorPlane::of_mount(mount)),
+        );
         Ok(LineTracker {
-            floor: FloorModel::new(k)?,
+            floor,
             params,
             k: *k,
             mount: *mount,

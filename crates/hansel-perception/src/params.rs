@@ -125,6 +125,16 @@ pub struct PerceptionParams {
     /// nearer than the sensor's range, or the row dropped out): there the floor gate
     /// passes, so colour alone decides. Not in the paper or the reference (0.05).
     pub blind_row_max_valid_fraction: f32,
+    /// The camera mount's floor plane as the plane fit's prior (hansel's; 0 = off, the
+    /// paper's unconstrained fit): the first fit takes its candidates within
+    /// `plane_tau_m` of the mount's plane, and a fit whose normal tilts more than this
+    /// from it, or whose camera height is more than `floor_prior_max_height_m` off the
+    /// mount's, is refused. Without it a start facing a box or a wall that fills half
+    /// of the near rows moves their medians onto it, the first plane tilts 38 deg
+    /// onto the box, and every later fit keeps near that plane: the gate passes a
+    /// band of floor for many frames, which the line search then takes for the line.
+    pub floor_prior_max_tilt_deg: f64,
+    pub floor_prior_max_height_m: f64,
 
     // ---- masks (Eq. mask) and the far field
     /// Median blur aperture (reference 5; odd, 1..=15).
@@ -223,6 +233,8 @@ impl Default for PerceptionParams {
             far_min_area_px: 50,
             far_floor_gate: true,
             remove_object_feet: false,
+            floor_prior_max_tilt_deg: 0.0,
+            floor_prior_max_height_m: 0.05,
             recovery_delta_h_extra: 8.0,
             recovery_residual_extra_m: 0.02,
             recovery_lift_gradient: true,
@@ -329,6 +341,16 @@ impl PerceptionParams {
                 && (0.0..1.0).contains(&p.blind_row_max_valid_fraction),
             "blind_row_max_valid_fraction",
             || format!("{} not in [0, 1)", p.blind_row_max_valid_fraction),
+        )?;
+        check(
+            (0.0..=90.0).contains(&p.floor_prior_max_tilt_deg),
+            "floor_prior_max_tilt_deg",
+            || format!("{} not in [0, 90]", p.floor_prior_max_tilt_deg),
+        )?;
+        check(
+            p.floor_prior_max_height_m.is_finite() && p.floor_prior_max_height_m > 0.0,
+            "floor_prior_max_height_m",
+            || format!("{} must be positive", p.floor_prior_max_height_m),
         )?;
         check(
             (1..=16).contains(&p.row_stats_column_stride),
