@@ -186,6 +186,7 @@ impl Controller {
             obstacles: (params.safety.obstacle_memory_s > 0.0).then(|| {
                 let ticks = params.safety.obstacle_memory_s / hansel_core::CONTROL_PERIOD.as_secs();
                 ObstacleMemory::new(&k, &mount, params.robot, ticks.ceil() as u32)
+                    .with_shadow(params.safety.obstacle_shadow_m)
             }),
             kidnap: KidnapDetector::new((k.width as f64 / (2.0 * k.fx)).atan()),
             keyframes: params.relocalisation.enabled.then(|| {

@@ -12,7 +12,11 @@
 //!
 //! The controller's pose is then its own: each tick adds the VO's motion when the VO
 //! updated and agrees with the wheels on the turn (within `max_disagreement_deg` per
-//! step), and the wheels' motion otherwise.
+//! step) and, where `max_disagreement_m` is set, on the distance (within that per
+//! step), and the wheels' motion otherwise. The distance test catches a VO that stands
+//! still while the robot drives up to a box of one flat colour filling the view: its
+//! matches sit on the box, the pose stalls, and what the obstacle memory then records
+//! of the box lies ahead of where the box is (random seed 5005, pair 23: 0.25 m).
 
 use hansel_core::pose::wrap_angle;
 use hansel_core::{Pose2, RobotParams, WheelCommand};
@@ -27,6 +31,9 @@ pub struct DeadReckoningParams {
     /// The largest difference between the VO's and the wheels' turn in one step that
     /// still takes the VO's motion, degrees.
     pub max_disagreement_deg: f64,
+    /// The largest distance between the VO's and the wheels' translation in one step
+    /// that still takes the VO's motion, metres (0: not tested).
+    pub max_disagreement_m: f64,
 }
 
 impl Default for DeadReckoningParams {
@@ -34,6 +41,7 @@ impl Default for DeadReckoningParams {
         DeadReckoningParams {
             enabled: false,
             max_disagreement_deg: 8.0,
+            max_disagreement_m: 0.0,
         }
     }
 }
@@ -95,8 +103,10 @@ pub fn fuse(vo: Option<Pose2>, wheels: Pose2, p: &DeadReckoningParams) -> Pose2 
     match vo {
         Some(m)
             if !p.enabled
-                || wrap_angle(m.theta - wheels.theta).abs()
-                    <= p.max_disagreement_deg.to_radians() =>
+                || (wrap_angle(m.theta - wheels.theta).abs()
+                    <= p.max_disagreement_deg.to_radians()
+                    && (p.max_disagreement_m <= 0.0
+                        || (m.x - wheels.x).hypot(m.y - wheels.y) <= p.max_disagreement_m)) =>
         {
             m
         }
@@ -147,6 +157,19 @@ mod tests {
         let still = Pose2::new(0.0, 0.0, 0.0);
         assert_eq!(fuse(Some(still), Pose2::new(0.0, 0.0, 0.4), &on).theta, 0.4);
         assert_eq!(fuse(None, wheels, &on), wheels);
+        // A VO that stands still while the wheels drive 12 mm: taken while the distance
+        // is not tested, refused once it is.
+        let drive = Pose2::new(0.012, 0.0, 0.0);
+        assert_eq!(fuse(Some(still), drive, &on), still);
+        let strict = DeadReckoningParams {
+            max_disagreement_m: 0.004,
+            ..on.clone()
+        };
+        assert_eq!(fuse(Some(still), drive, &strict), drive);
+        assert_eq!(
+            fuse(Some(Pose2::new(0.010, 0.001, 0.0)), drive, &strict).x,
+            0.010
+        );
         // Off (the paper): the VO alone, and no motion without an update.
         let off = DeadReckoningParams::default();
         assert_eq!(fuse(Some(still), wheels, &off), still);

@@ -604,7 +604,7 @@ impl DecisionLayer {
         let fraction = if cues.line.candidate {
             r.candidate_spin_fraction
         } else {
-            r.spin_fraction
+            r.acquire_spin_fraction
         };
         Some(Plan {
             command: self.spin_command(!self.acquire_left, fraction),

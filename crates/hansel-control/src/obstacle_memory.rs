@@ -58,6 +58,12 @@ pub struct ObstacleMemory {
     spare: Vec<u32>,
     tick: u32,
     memory_ticks: u32,
+    /// How far behind a seen surface an obstacle is assumed to extend, metres (0: the
+    /// surface alone).
+    shadow_m: f64,
+    /// This frame's occupied points and their horizontal viewing directions (odometry
+    /// frame), for the shadow pass.
+    hits: Vec<[f64; 4]>,
 }
 
 /// What the guard did to a command.
@@ -102,6 +108,7 @@ impl ObstacleMemory {
         ObstacleMemory {
             robot,
             rays,
+            hits: Vec::with_capacity(samples.len()),
             samples,
             cam: [t.x, t.y, t.z],
             origin: [-(SIDE as f64) * CELL_M / 2.0; 2],
@@ -109,7 +116,16 @@ impl ObstacleMemory {
             spare: vec![0; SIDE * SIDE],
             tick: 0,
             memory_ticks: memory_ticks.max(1),
+            shadow_m: 0.0,
         }
+    }
+
+    /// Assumes every obstacle extends `shadow_m` behind the surface the camera sees
+    /// (`safety.obstacle_shadow_m`): the camera sees a box's near faces only, and a
+    /// spin beside the box sweeps its unseen side.
+    pub fn with_shadow(mut self, shadow_m: f64) -> ObstacleMemory {
+        self.shadow_m = shadow_m.max(0.0);
+        self
     }
 
     /// Forgets everything (a new run, or a pose that no longer holds).
@@ -179,9 +195,35 @@ impl ObstacleMemory {
             }
             let world = [pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1]];
             if let Some(k) = self.cell(world) {
-                self.seen[k] = if occupied { self.tick } else { 0 };
+                // The floor frees a cell, but not one this frame saw occupied: a box's
+                // lowest centimetre lies in the cells of its face and would clear them.
+                if occupied {
+                    self.seen[k] = self.tick;
+                } else if self.seen[k] != self.tick {
+                    self.seen[k] = 0;
+                }
+            }
+            if occupied && self.shadow_m > 0.0 {
+                let (dx, dy) = (p[0] - self.cam[0], p[1] - self.cam[1]);
+                let n = dx.hypot(dy).max(1e-9);
+                let (ux, uy) = (dx / n, dy / n);
+                self.hits
+                    .push([world[0], world[1], c * ux - s * uy, s * ux + c * uy]);
             }
         }
+        // The shadows, after the frame's floor: behind a surface the camera sees no
+        // floor to clear them with.
+        let steps = (self.shadow_m / CELL_M).round() as usize;
+        for i in 0..self.hits.len() {
+            let [x, y, ux, uy] = self.hits[i];
+            for k in 1..=steps {
+                let d = k as f64 * CELL_M;
+                if let Some(cell) = self.cell([x + d * ux, y + d * uy]) {
+                    self.seen[cell] = self.tick;
+                }
+            }
+        }
+        self.hits.clear();
     }
 
     fn occupied(&self, k: usize) -> bool {
@@ -373,6 +415,47 @@ mod tests {
             (ahead, Guarded::Clear)
         );
         assert_eq!(m.guard(&Pose2::IDENTITY, spin_left, 0.01).1, Guarded::Clear);
+    }
+
+    /// A box face 0.45 m ahead, 0.2 m wide and 0.3 m tall, standing on the floor, seen
+    /// from the protocol camera: the face's cells are remembered (its lowest centimetre,
+    /// within the floor band, does not clear them); with a shadow the `shadow_m` behind
+    /// them too, and nothing beyond.
+    #[test]
+    fn a_seen_face_casts_its_shadow_behind_it() {
+        let k = Intrinsics::paper();
+        let memory = |shadow_m: f64| {
+            let mut m =
+                ObstacleMemory::new(&k, &CameraMount::protocol(), RobotParams::jetbot(), 100)
+                    .with_shadow(shadow_m);
+            let mut frame = RgbdFrame::blank(k.width, k.height);
+            for (&idx, ray) in m.samples.iter().zip(&m.rays) {
+                // Robot-frame ray per metre of z-depth: where it meets the face.
+                let z = (0.45 - m.cam[0]) / ray[0] as f64;
+                let (y, h) = (m.cam[1] + z * ray[1] as f64, m.cam[2] + z * ray[2] as f64);
+                if z > 0.0 && y.abs() <= 0.1 && (0.0..0.3).contains(&h) {
+                    frame.depth_m[idx] = z as f32;
+                }
+            }
+            m.observe(&frame, &Pose2::IDENTITY);
+            m
+        };
+        let occupied_at = |m: &ObstacleMemory, x: f64| m.occupied(m.cell([x, 0.0]).unwrap());
+        // The face's cells (its points fall either side of 0.45 by rounding).
+        let face = |m: &ObstacleMemory| occupied_at(m, 0.445) || occupied_at(m, 0.455);
+        let bare = memory(0.0);
+        assert!(face(&bare));
+        assert!(!occupied_at(&bare, 0.50));
+        let shadowed = memory(0.08);
+        assert!(face(&shadowed));
+        assert!(occupied_at(&shadowed, 0.50) && occupied_at(&shadowed, 0.52));
+        assert!(!occupied_at(&shadowed, 0.56));
+        // A spin 0.12 m from the face's middle, facing along it, is clear of the face
+        // alone and blocked by its shadow.
+        let beside = Pose2::new(0.52, -0.16, std::f64::consts::FRAC_PI_2);
+        let spin = WheelCommand::new(-0.4, 0.4);
+        assert_eq!(bare.guard(&beside, spin, 0.01).1, Guarded::Clear);
+        assert_ne!(shadowed.guard(&beside, spin, 0.01).1, Guarded::Clear);
     }
 
     #[test]

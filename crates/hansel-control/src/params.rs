@@ -300,6 +300,12 @@ pub struct RecoveryParams {
     /// off (the paper: the grace window and Algorithm "recovery" from the first frame).
     pub acquire_heading_limit_deg: f64,
     pub acquire_frames: u32,
+    /// The start search's turn rate while no candidate is in view, a wheel fraction.
+    /// Nothing presses at the start, and a candidate seen mid-turn is held from a
+    /// stop that the motors' lag overshoots by about the turn rate times (tick + lag):
+    /// at 0.4 (190 deg/s) 20-25 deg, enough to swing a front corner into a box
+    /// 0.1 m beside a tight curve; at 0.2 about half.
+    pub acquire_spin_fraction: f64,
     /// With `reject_reversed`: without a corner seen before the loss, a confirmation
     /// must face within this of the heading the line was last followed at (after a
     /// Stage 2 arrival, of the crumb's heading). Ground truth calls a reacquisition
@@ -358,6 +364,7 @@ impl Default for RecoveryParams {
             reacquire_heading_limit_deg: 150.0,
             acquire_heading_limit_deg: 0.0,
             acquire_frames: 2,
+            acquire_spin_fraction: 0.4,
             forward_search_m: 0.0,
             forward_speed_scale: 0.5,
             approach_max_m: 0.0,
@@ -393,6 +400,11 @@ pub struct SafetyParams {
     /// Remember obstacles seen in depth this long, and guard turns in place and
     /// Stage 2 drives against them (0: off, the paper: nothing is guarded).
     pub obstacle_memory_s: f64,
+    /// How far behind each surface the memory sees an obstacle is taken to extend,
+    /// metres (0: the surface alone). The camera sees a box's near faces; a robot that
+    /// has driven up beside it has its side face out of view, and a spin there sweeps
+    /// a rear corner into it (random seed 5005, pair 23).
+    pub obstacle_shadow_m: f64,
     /// The guard keeps the footprint this far from a remembered obstacle, metres.
     pub guard_margin_m: f64,
 }
@@ -402,6 +414,7 @@ impl Default for SafetyParams {
         SafetyParams {
             max_stamp_gap_s: 0.15,
             obstacle_memory_s: 0.0,
+            obstacle_shadow_m: 0.0,
             guard_margin_m: 0.01,
         }
     }
@@ -535,6 +548,12 @@ impl ControlParams {
             self.dead_reckoning.max_disagreement_deg,
             0.0,
             180.0,
+        )?;
+        check(
+            "dead_reckoning.max_disagreement_m",
+            self.dead_reckoning.max_disagreement_m,
+            0.0,
+            1.0,
         )?;
         let k = &self.kidnap;
         check(
@@ -701,6 +720,12 @@ impl ControlParams {
             100.0,
         )?;
         check(
+            "recovery.acquire_spin_fraction",
+            r.acquire_spin_fraction,
+            0.01,
+            1.0,
+        )?;
+        check(
             "recovery.candidate_spin_fraction",
             r.candidate_spin_fraction,
             0.0,
@@ -730,6 +755,12 @@ impl ControlParams {
             self.safety.max_stamp_gap_s,
             0.01,
             10.0,
+        )?;
+        check(
+            "safety.obstacle_shadow_m",
+            self.safety.obstacle_shadow_m,
+            0.0,
+            0.5,
         )?;
         check(
             "safety.obstacle_memory_s",
