@@ -27,7 +27,11 @@
 //!    the major axis; but not thinner than `acquire_min_width_m`, a seam or a glint)
 //!    and bounded by floor on both sides (at most half of its row runs
 //!    end at the image's left or right edge: a sliver of saturated floor between the
-//!    line and the frame's edge is long and narrow too, but the frame cuts it), and the
+//!    line and the frame's edge is long and narrow too, but the frame cuts it), and
+//!    paint on the floor, not a piece of it (at most `SURFACE_SHARE` of the pixels
+//!    around it have its hue and nearly its saturation: the floor beyond a glossy
+//!    highlight's edge, or beside a band that the light or the floor gate lifts over
+//!    `s_min`, is the same brown or magenta just under it), and the
 //!    blob that is longest on the floor wins (a band of tinted floor that the light lifts
 //!    over `s_min` may be as long as the line in view, but is wider than any painted
 //!    line: ranked by elongation instead, a short streak of another hue beat the line);
@@ -65,6 +69,22 @@ pub const MAX_MODES: usize = 4;
 /// The share of the floor seen in the near half (floor-gated pixels of any colour) above
 /// which a hue mode is the floor's, not a line's.
 pub const FLOOR_COVER: f64 = 0.5;
+
+/// Pixels outside a blob at which its surroundings are read (`surface_share`): beyond
+/// the median blur's reach and the antialiased edge of a painted line.
+pub const BORDER_PX: usize = 4;
+
+/// A surrounding pixel of the blob's hue is the same surface when its saturation is at
+/// least this share of the blob's: a line is at least 0.62 saturated where the floor
+/// shares its hue only below 0.3 (the generator's rule, PROTOCOL.md section 7), a
+/// ratio under 0.49, while a patch of floor just over `s_min` has its surroundings
+/// just under it.
+pub const SURFACE_SAT_RATIO: f64 = 0.6;
+
+/// Above this share of same-surface surroundings a blob is floor, not paint on it (a
+/// line that touches an object of its own colour has that much of its border only
+/// where the object is).
+pub const SURFACE_SHARE: f64 = 0.4;
 
 /// The search's buffers (the near half of a frame), sized at construction.
 #[derive(Clone, Debug)]
@@ -191,6 +211,7 @@ impl LineSearch {
                     || width_m > p.acquire_max_width_m
                     || width_m < p.acquire_min_width_m
                     || self.cut_by_frame(s.label)
+                    || self.surface_share(s.label, mode, p.delta_h, frame) > SURFACE_SHARE
                 {
                     continue;
                 }
@@ -222,6 +243,76 @@ impl LineSearch {
             }
         }
         Ok(best)
+    }
+
+    /// The share of blob `label`'s surroundings that is the same surface as the blob:
+    /// pixels `BORDER_PX` outside it (beside each sampled row run, above and below
+    /// every 4th pixel of it) that are not in its mode's mask, of a hue within
+    /// 2 `delta_h` of `mode` and at least `SURFACE_SAT_RATIO` of the blob's median
+    /// saturation. Paint differs from the floor around it; a patch of floor that the
+    /// light, a highlight's edge or a floor gate's band lifts over `s_min` has the
+    /// floor's hue and nearly its saturation beside it. 0 when nothing was sampled.
+    fn surface_share(&self, label: u32, mode: f32, delta_h: f32, frame: &RgbdFrame) -> f64 {
+        let (w, row0) = (self.width, self.row0);
+        let h = frame.height as usize;
+        let hsv_at = |x: usize, y: usize| {
+            let i = 3 * (y * w + x);
+            rgb_to_hsv_pixel(frame.rgb[i], frame.rgb[i + 1], frame.rgb[i + 2])
+        };
+        // The blob's median saturation (every 2nd row, every 4th pixel).
+        let mut sat_hist = [0u32; 256];
+        self.cc.for_each_run(label, |y, x0, x1| {
+            if y % 2 == 0 {
+                for x in (x0..x1).step_by(4) {
+                    sat_hist[hsv_at(x, row0 + y)[1] as usize] += 1;
+                }
+            }
+        });
+        let total: u32 = sat_hist.iter().sum();
+        let mut acc = 0u32;
+        let Some(s_blob) = (0..256).find(|&s| {
+            acc += sat_hist[s];
+            2 * acc >= total
+        }) else {
+            return 0.0;
+        };
+        let s_floor = SURFACE_SAT_RATIO * s_blob as f64;
+        let band = 2.0 * delta_h;
+        let (mut same, mut seen) = (0u32, 0u32);
+        let mut sample = |x: usize, y: usize| {
+            // y is a frame row; pixels of the mode's mask are the blob's own kind.
+            if y >= row0 && self.blurred[(y - row0) * w + x] != 0 {
+                return;
+            }
+            let [hh, ss, _] = hsv_at(x, y);
+            seen += 1;
+            same += (hue_distance(hh as f32, mode) <= band && ss as f64 >= s_floor) as u32;
+        };
+        self.cc.for_each_run(label, |y, x0, x1| {
+            if y % 2 != 0 {
+                return;
+            }
+            let fy = row0 + y;
+            if x0 >= BORDER_PX {
+                sample(x0 - BORDER_PX, fy);
+            }
+            if x1 - 1 + BORDER_PX < w {
+                sample(x1 - 1 + BORDER_PX, fy);
+            }
+            for x in (x0..x1).step_by(4) {
+                if fy >= BORDER_PX {
+                    sample(x, fy - BORDER_PX);
+                }
+                if fy + BORDER_PX < h {
+                    sample(x, fy + BORDER_PX);
+                }
+            }
+        });
+        if seen == 0 {
+            0.0
+        } else {
+            same as f64 / seen as f64
+        }
     }
 
     /// Whether more than half of blob `label`'s row runs end at the left or right edge.

@@ -175,9 +175,26 @@ fn the_line_search_passes_over_a_saturated_floor_of_long_narrow_pieces() {
     // line-like in view of a robot standing there (in the closed loop the acquisition
     // turn brings it in), but never the floor. Pair 2 of random campaign 5005: a
     // streak of the beige floor 8 mm wide across its direction, but no painted line
-    // is that thin (`acquire_min_width_m`).
+    // is that thin (`acquire_min_width_m`). Pair 27 of 1001, at its start: a brown
+    // floor, saturated but for a glossy highlight, beside a blue line; the floor's
+    // piece between highlight and line won until the surface test (`surface_share`)
+    // read the highlight's edge around it as the same brown. Pair 21 again, turned
+    // 114 deg towards the box beside the line: a band of the magenta floor that the
+    // gate passes there, bounded by the same magenta.
     use hansel_sim::gen::CourseFamily::{Mixed, Smooth};
     let cases = [
+        (
+            6239354856192196,
+            Smooth,
+            Pose2::new(-0.5691, -0.2474, 2.6255),
+            true,
+        ),
+        (
+            8696562099777518,
+            Smooth,
+            Pose2::new(0.902, 0.528, 114f64.to_radians()),
+            false,
+        ),
         (
             1446545771916458,
             Smooth,
