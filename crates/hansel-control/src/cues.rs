@@ -242,7 +242,11 @@ impl CueBuilder {
             return None;
         }
         let (now, pose) = (a.stamp, &a.wheel_pose);
-        match a.line.near_line.filter(|_| cue.source == LineSource::Near) {
+        let seen = a.line.near_line.filter(|_| cue.source == LineSource::Near);
+        if let Some(nl) = seen.filter(|_| lf.register_memory) {
+            self.memory.register(pose, &nl.points);
+        }
+        match seen {
             Some(nl) => match a.obstacles {
                 Some(m) => {
                     let paint = paint_points(&nl.points, m, &a.pose);

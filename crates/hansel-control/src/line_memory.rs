@@ -35,6 +35,15 @@ pub const BAND_M: f64 = 0.04;
 /// Points seen while the robot faced more than this away from its heading now are not
 /// the way on (radians: 60 deg).
 pub const SAME_WAY_RAD: f64 = std::f64::consts::FRAC_PI_3;
+/// Registration pairs a fresh point with the nearest remembered one within this,
+/// metres: a tick's drift is millimetres, the line's width centimetres.
+pub const REGISTER_MATCH_M: f64 = 0.02;
+/// Registration needs this many pairs, and moves the memory by at most
+/// [`REGISTER_MAX_M`] and [`REGISTER_MAX_RAD`] a tick (more is a mismatch: another
+/// piece of line, a blob that is not the line).
+pub const REGISTER_MIN_PAIRS: usize = 8;
+pub const REGISTER_MAX_M: f64 = 0.01;
+pub const REGISTER_MAX_RAD: f64 = 0.03;
 /// Most points kept (a tick adds at most 96).
 const CAPACITY: usize = 2048;
 
@@ -103,6 +112,76 @@ impl LineMemory {
             });
         }
         self.forget(now, pose, memory_s);
+    }
+
+    /// Registers the memory to the points `seen` from `pose` (robot frame) now: pairs
+    /// each with the nearest remembered point within [`REGISTER_MATCH_M`] (of those
+    /// seen facing the same way), and applies to every remembered point the rigid
+    /// motion that maps the pairs' remembered ends onto their fresh ones in the least
+    /// squares sense (2-D Procrustes / Kabsch). Along a straight the nearest point lies
+    /// across the line, so only the across component is corrected, as only it is seen.
+    /// Returns the correction applied, if any.
+    pub fn register(&mut self, pose: &Pose2, seen: &FloorPoints) -> Option<Pose2> {
+        let heading = pose.theta;
+        let r2 = REGISTER_MATCH_M * REGISTER_MATCH_M;
+        let (mut n, mut so, mut sf) = (0usize, [0.0f64; 2], [0.0f64; 2]);
+        let mut pairs = [[0.0f64; 4]; 96];
+        for p in seen.as_slice() {
+            let f = pose.transform_point([p[0] as f64, p[1] as f64]);
+            let nearest = self
+                .points
+                .iter()
+                .filter(|q| {
+                    hansel_core::pose::wrap_angle(q.heading - heading).abs() <= SAME_WAY_RAD
+                })
+                .map(|q| {
+                    let (dx, dy) = (q.xy[0] - f[0], q.xy[1] - f[1]);
+                    (dx * dx + dy * dy, q.xy)
+                })
+                .filter(|(d2, _)| *d2 <= r2)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((_, o)) = nearest {
+                if n < pairs.len() {
+                    pairs[n] = [o[0], o[1], f[0], f[1]];
+                    n += 1;
+                    for k in 0..2 {
+                        so[k] += o[k];
+                        sf[k] += f[k];
+                    }
+                }
+            }
+        }
+        if n < REGISTER_MIN_PAIRS {
+            return None;
+        }
+        let (co, cf) = (
+            [so[0] / n as f64, so[1] / n as f64],
+            [sf[0] / n as f64, sf[1] / n as f64],
+        );
+        // The rotation angle from the cross-covariance of the centred pairs.
+        let (mut sxx, mut sxy) = (0.0, 0.0);
+        for q in &pairs[..n] {
+            let (ox, oy) = (q[0] - co[0], q[1] - co[1]);
+            let (fx, fy) = (q[2] - cf[0], q[3] - cf[1]);
+            sxx += ox * fx + oy * fy;
+            sxy += ox * fy - oy * fx;
+        }
+        let theta = sxy.atan2(sxx);
+        let (s, c) = theta.sin_cos();
+        let t = [
+            cf[0] - (c * co[0] - s * co[1]),
+            cf[1] - (s * co[0] + c * co[1]),
+        ];
+        // The shift at the pairs' centre (where the rotation moves nothing).
+        let shift = [cf[0] - co[0], cf[1] - co[1]];
+        if theta.abs() > REGISTER_MAX_RAD || shift[0].hypot(shift[1]) > REGISTER_MAX_M {
+            return None;
+        }
+        for q in self.points.iter_mut() {
+            let [x, y] = q.xy;
+            q.xy = [c * x - s * y + t[0], s * x + c * y + t[1]];
+        }
+        Some(Pose2::new(t[0], t[1], theta))
     }
 
     /// Forgets points seen more than `memory_s` before `now` or farther than
@@ -226,6 +305,52 @@ mod tests {
         let pose = Pose2::new(r * a.sin(), r * (1.0 - a.cos()), a);
         let p = m.pursuit(&pose, 0.3, 0.03).unwrap();
         assert!((p.curvature - 1.0 / r).abs() < 0.05, "{p:?}");
+    }
+
+    /// A straight line along y = 0 in the world, seen from a robot driving along it
+    /// whose odometry turns 0.5 deg a tick too far left (a wheel's gain error): kept as
+    /// placed, the remembered line beside the axle drifts off the true one by
+    /// centimetres; registered to each frame, it stays on it.
+    #[test]
+    fn registration_keeps_the_remembered_line_on_what_is_seen() {
+        let run = |register: bool| {
+            let mut m = LineMemory::new();
+            let drift = 0.5f64.to_radians();
+            let mut est = Pose2::IDENTITY;
+            let mut truth = Pose2::IDENTITY;
+            for k in 0..40 {
+                // The camera sees the line 0.25-0.45 m ahead of the true pose.
+                let seen: Vec<[f64; 2]> = (0..20)
+                    .map(|i| {
+                        truth
+                            .inverse()
+                            .transform_point([truth.x + 0.25 + 0.01 * i as f64, 0.0])
+                    })
+                    .collect();
+                let seen = points(&seen);
+                if register {
+                    m.register(&est, &seen);
+                }
+                m.observe(Stamp::from_secs(0.05 * k as f64), &est, &seen, 3.0);
+                truth = truth.compose(&Pose2::new(0.0125, 0.0, 0.0));
+                est = est.compose(&Pose2::new(0.0125, 0.0, drift));
+            }
+            // Where the pursuit aims, against the true line: the target's lateral
+            // offset from the line, in the robot's frame, is the truth's y there (0).
+            let p = m.pursuit(&est, 0.12, 0.03).unwrap();
+            let world = truth.transform_point(p.target);
+            world[1].abs()
+        };
+        let placed = run(false);
+        let registered = run(true);
+        assert!(
+            placed > 0.01,
+            "the drift did not move the memory ({placed} m)"
+        );
+        assert!(
+            registered < 0.003,
+            "registered target {registered} m off the line"
+        );
     }
 
     #[test]

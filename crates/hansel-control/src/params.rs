@@ -101,6 +101,15 @@ pub struct LineFollowingParams {
     /// `memory`: the end of the remembered line counts as reached within this of the
     /// axle, metres.
     pub end_arrive_m: f64,
+    /// `memory`: register the remembered line to each frame's fresh line points before
+    /// adding them (`LineMemory::register`): the rigid motion that best maps the
+    /// remembered points in view onto what the camera sees now is applied to the whole
+    /// memory, so the odometry's drift since a point was seen no longer moves it.
+    /// Without it the wheels' gain error (3 %, which the follower's steady turn command
+    /// offsets) rotates the memory, and the robot follows 1.5-2 cm beside the line on
+    /// a straight while the image shows it off (random seeds 1001 pair 38, 7007 pair
+    /// 8: into a box 8 cm from the line). false: the points as the odometry placed them.
+    pub register_memory: bool,
 }
 
 impl Default for LineFollowingParams {
@@ -126,6 +135,7 @@ impl Default for LineFollowingParams {
             memory_s: 3.0,
             curve_slowdown_m: 0.4,
             end_arrive_m: 0.03,
+            register_memory: false,
         }
     }
 }
