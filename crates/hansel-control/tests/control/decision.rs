@@ -388,6 +388,24 @@ fn stage1_spins_toward_the_side_the_line_was_last_seen() {
 }
 
 #[test]
+fn the_start_search_turns_at_its_own_rate_and_slows_for_a_candidate() {
+    let mut p = profile("tuned");
+    p.recovery.acquire_heading_limit_deg = 100.0;
+    p.recovery.acquire_spin_fraction = 0.2;
+    let mut s = Script::new(p);
+    let t = s.tick(lost());
+    assert_eq!(t.behaviour(), Behaviour::Acquire);
+    assert!((spin_rate(t.command()).abs() - 0.2).abs() < 1e-12, "{t:?}");
+    let t = s.tick(candidate());
+    assert_eq!(t.behaviour(), Behaviour::Acquire);
+    let rate = spin_rate(t.command()).abs();
+    assert!(
+        rate <= s.p().recovery.candidate_spin_fraction + 1e-12,
+        "{t:?}"
+    );
+}
+
+#[test]
 fn a_candidate_slows_the_spin() {
     let mut s = Script::load("paper");
     s.follow_then_lose(-0.2);
