@@ -204,6 +204,9 @@ pub struct DecisionLayer {
     corner_side: Option<Side>,
     /// `corner_side` when the line went out of view: the side the course turns to.
     corner_at_loss: Option<Side>,
+    /// `corner_at_loss` once Stage 2 has arrived at a crumb before it: the reversal
+    /// test's corner side from then on.
+    corner_past_crumb: Option<Side>,
     /// Seconds of this Stage 1 spent sweeping (`sweep_deg`).
     swept_s: f64,
     /// The last tick that pursued the remembered line (`method = memory`): the corner
@@ -246,6 +249,7 @@ impl DecisionLayer {
             before_kidnap: None,
             corner_side: None,
             corner_at_loss: None,
+            corner_past_crumb: None,
             swept_s: 0.0,
             pursued_at: None,
             start_heading: None,
@@ -269,6 +273,7 @@ impl DecisionLayer {
         self.before_kidnap = None;
         self.heading_at_loss = None;
         self.corner_at_loss = None;
+        self.corner_past_crumb = None;
         self.corner_side = None;
         self.followed_since_kidnap = false;
         if let Phase::Stage2 { cycle, .. } | Phase::AlignCrumb { cycle, .. } = self.phase {
@@ -391,6 +396,7 @@ impl DecisionLayer {
                 self.heading_at_loss =
                     (self.followed_once && self.followed_since_kidnap).then_some(cues.pose.theta);
                 self.corner_at_loss = self.corner_side;
+                self.corner_past_crumb = None;
                 events.push(Event::GraceStarted {
                     t_s: secs(cues.stamp),
                 });
@@ -840,7 +846,7 @@ impl DecisionLayer {
             .reversal_limit_deg
             .max(r.reacquire_heading_limit_deg)
             .to_radians();
-        let (left, right) = match self.corner_at_loss {
+        let (left, right) = match self.corner_at_loss.or(self.corner_past_crumb) {
             Some(Side::Left) => (corner, straight),
             Some(Side::Right) => (straight, corner),
             None => (straight, straight),
@@ -1081,8 +1087,12 @@ impl DecisionLayer {
         events: &mut Vec<Event>,
     ) -> Plan {
         // At the crumb the line runs the crumb's way: that is what a reacquisition
-        // must face from now on.
+        // must face from now on. A corner seen before the loss is still ahead of the
+        // crumb (the crumbs lie on the stretch followed up to it), so its side keeps
+        // the wider limit of the reversal test: the outgoing segment is what the
+        // spin must accept (the spin's direction forgets it, as the paper's does).
         self.heading_at_loss = Some(target.theta);
+        self.corner_past_crumb = self.corner_at_loss.or(self.corner_past_crumb);
         self.corner_at_loss = None;
         if self.p.recovery.align_to_crumb_heading {
             self.phase = Phase::AlignCrumb {
@@ -1139,6 +1149,7 @@ impl DecisionLayer {
             self.e_prev = cues.line.error.unwrap_or(0.0);
             self.corner_side = None;
             self.corner_at_loss = None;
+            self.corner_past_crumb = None;
             // This tick already follows.
             return self.pd(cues).unwrap_or(Plan {
                 command: WheelCommand::STOP,

@@ -691,6 +691,45 @@ fn tuned_turns_to_the_crumb_heading_on_arrival() {
 }
 
 #[test]
+fn after_a_crumb_before_a_corner_tuned_accepts_the_outgoing_segment_on_the_corners_side() {
+    for side in [Side::Left, Side::Right] {
+        let mut s = with_crumbs("tuned");
+        let r = s.p().recovery.clone();
+        approach_corner(&mut s, side);
+        let t1 = first_stage1_ticks(s.p());
+        let long =
+            ticks(s.p().line_following.corner_advance_s + s.p().line_following.corner_pivot_s)
+                + ticks(r.grace_s)
+                + t1
+                + 2;
+        s.run_until(lost(), long, |e| matches!(e, Event::Stage2Started { .. }));
+        let target = expected_target(&crumbs(), &s.pose, r.crumb_min_distance_m);
+        s.pose = Pose2::new(target.x, target.y, target.theta);
+        let t = s.tick(lost());
+        assert!(t.has(|e| matches!(e, Event::Stage2Arrived { .. })), "{t:?}");
+        s.run_until(lost(), 3, |e| {
+            matches!(e, Event::Stage1Started { cycle: 1, .. })
+        });
+        // 100 deg round from the crumb's heading: beyond the straight limit, within the
+        // corner's. Away from the corner's side it is refused ...
+        let turn = 100f64.to_radians();
+        let sign = if side == Side::Left { 1.0 } else { -1.0 };
+        let n = r.n_confirm as usize;
+        s.pose.theta = wrap_angle(target.theta - sign * turn);
+        for t in s.run(2 * n, confirming()) {
+            assert!(
+                !t.has(|e| matches!(e, Event::Reacquired { .. })),
+                "{side:?} {t:?}"
+            );
+        }
+        // ... toward it, the outgoing segment, it is the line.
+        s.pose.theta = wrap_angle(target.theta + sign * turn);
+        let t = s.run_until(confirming(), n, |e| matches!(e, Event::Reacquired { .. }));
+        assert!(t.has(|e| matches!(e, Event::Reacquired { .. })), "{side:?}");
+    }
+}
+
+#[test]
 fn n_max_failed_cycles_exhaust_the_budget_and_stop_for_good() {
     let mut s = with_crumbs("paper");
     let r = s.p().recovery.clone();

@@ -89,6 +89,14 @@ fn the_development_profiles_are_tuned_plus_their_options() {
     expect.perception.remove_object_feet = true;
     expect.perception.learn_line_width = true;
     assert_eq!(f, expect);
+    let r = ControlParams::load(&format!("{dir}/gfr.toml")).unwrap();
+    expect.profile = "gfr".into();
+    expect.recovery.acquire_spin_fraction = 0.2;
+    expect.perception.floor_prior_max_tilt_deg = 10.0;
+    expect.dead_reckoning.max_disagreement_m = 0.004;
+    expect.line_following.register_memory = true;
+    expect.safety.obstacle_shadow_m = 0.08;
+    assert_eq!(r, expect);
 }
 
 #[test]
