@@ -558,18 +558,8 @@ mod tests {
     #[test]
     fn plane_fit_recovers_a_synthetic_floor() {
         let k = Intrinsics::paper();
-        let (pitch, hgt) = (25f64.to_radians(), 0.2);
-        let mut depth = vec![0.0f32; 640 * 480];
-        for v in 0..480 {
-            let below = pitch + ((v as f64 - 240.0) / 617.0).atan();
-            if below <= 0.01 {
-                continue;
-            }
-            let z = hgt / below.sin() * (below - pitch).cos();
-            for u in 0..640 {
-                depth[v * 640 + u] = z as f32;
-            }
-        }
+        let pitch = 25f64.to_radians();
+        let depth = floor_depth();
         let mut f = FloorModel::new(&k).unwrap();
         let p = PerceptionParams::default();
         f.update(&depth, &p).unwrap();
