@@ -22,6 +22,11 @@
 //! point is that far, the line's end (the farthest such point ahead) is the target: a
 //! corner's apex, or where a worn or hidden stretch begins.
 //! Pure pursuit's curvature to the target (x, y) is kappa = 2 y / (x^2 + y^2).
+//!
+//! Registration (`register`, optional): before a frame's points are added, the
+//! memory is moved by the rigid motion that best maps its points in view onto the
+//! fresh ones (nearest pairs, 2-D Procrustes), so that what the odometry drifted since
+//! a point was seen does not move the line the robot steers along beside its axle.
 
 use std::collections::VecDeque;
 

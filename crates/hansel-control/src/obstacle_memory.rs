@@ -9,7 +9,11 @@
 //! (in the controller's odometry frame, 1 cm cells), a point on the floor (within
 //! [`FLOOR_BAND_M`]) marks its cell free. A cell counts as occupied for `memory_s`
 //! after it was last seen so: a box the robot has passed, out of the camera's view
-//! beside or behind it, is still known when the robot turns.
+//! beside or behind it, is still known when the robot turns. A floor point does not
+//! free a cell the same frame saw occupied (a box's lowest centimetre lies in its
+//! face's cells). With a shadow (`with_shadow`), each occupied point also marks the
+//! cells up to that far behind it along the viewing ray: the camera sees only a box's
+//! near faces, and the side a spin sweeps is then known too.
 //!
 //! **Guard.** A command that turns in place or drives to a target (Stage 1, Stage 2,
 //! the corner pivot, P1's pivot, the start search) is played forward for
