@@ -80,12 +80,15 @@ pub struct Pursuit {
 #[derive(Clone, Debug, Default)]
 pub struct LineMemory {
     points: VecDeque<Point>,
+    /// `register`'s candidates (remembered points near the fresh ones), reused.
+    near: Vec<[f64; 2]>,
 }
 
 impl LineMemory {
     pub fn new() -> LineMemory {
         LineMemory {
             points: VecDeque::with_capacity(CAPACITY),
+            near: Vec::with_capacity(CAPACITY),
         }
     }
 
@@ -129,19 +132,38 @@ impl LineMemory {
     pub fn register(&mut self, pose: &Pose2, seen: &FloorPoints) -> Option<Pose2> {
         let heading = pose.theta;
         let r2 = REGISTER_MATCH_M * REGISTER_MATCH_M;
+        // The candidates: remembered points (seen facing this way) within the match
+        // distance of the fresh points' bounding box, so that the pairing below looks
+        // at the few hundred in view, not the whole memory.
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in seen.as_slice() {
+            let f = pose.transform_point([p[0] as f64, p[1] as f64]);
+            for k in 0..2 {
+                lo[k] = lo[k].min(f[k] - REGISTER_MATCH_M);
+                hi[k] = hi[k].max(f[k] + REGISTER_MATCH_M);
+            }
+        }
+        self.near.clear();
+        self.near.extend(
+            self.points
+                .iter()
+                .filter(|q| {
+                    (lo[0]..=hi[0]).contains(&q.xy[0])
+                        && (lo[1]..=hi[1]).contains(&q.xy[1])
+                        && hansel_core::pose::wrap_angle(q.heading - heading).abs() <= SAME_WAY_RAD
+                })
+                .map(|q| q.xy),
+        );
         let (mut n, mut so, mut sf) = (0usize, [0.0f64; 2], [0.0f64; 2]);
         let mut pairs = [[0.0f64; 4]; 96];
         for p in seen.as_slice() {
             let f = pose.transform_point([p[0] as f64, p[1] as f64]);
             let nearest = self
-                .points
+                .near
                 .iter()
-                .filter(|q| {
-                    hansel_core::pose::wrap_angle(q.heading - heading).abs() <= SAME_WAY_RAD
-                })
                 .map(|q| {
-                    let (dx, dy) = (q.xy[0] - f[0], q.xy[1] - f[1]);
-                    (dx * dx + dy * dy, q.xy)
+                    let (dx, dy) = (q[0] - f[0], q[1] - f[1]);
+                    (dx * dx + dy * dy, *q)
                 })
                 .filter(|(d2, _)| *d2 <= r2)
                 .min_by(|a, b| a.0.total_cmp(&b.0));
