@@ -36,6 +36,11 @@ pub const MAX_HEIGHT_M: f64 = 1.2;
 pub const FLOOR_BAND_M: f64 = 0.01;
 /// Points farther than this from the robot are not kept, metres.
 pub const RANGE_M: f64 = 2.0;
+/// Shadows are cast only behind surfaces this near the camera, metres: what the guard
+/// checks lies within a footprint and a third of a second of motion of the robot, and
+/// whatever the robot comes that close to it sees again from nearer (the walls and
+/// furniture beyond would only cost the tick).
+pub const SHADOW_RANGE_M: f64 = 0.8;
 /// Grid cell, metres.
 pub const CELL_M: f64 = 0.01;
 /// Cells per side of the grid (4 m); it moves with the robot.
@@ -68,6 +73,9 @@ pub struct ObstacleMemory {
     /// This frame's occupied points and their horizontal viewing directions (odometry
     /// frame), for the shadow pass.
     hits: Vec<[f64; 4]>,
+    /// The tick each cell last cast its shadow (one cast a cell a frame, however many
+    /// samples fall in it).
+    cast: Vec<u32>,
 }
 
 /// What the guard did to a command.
@@ -121,6 +129,7 @@ impl ObstacleMemory {
             tick: 0,
             memory_ticks: memory_ticks.max(1),
             shadow_m: 0.0,
+            cast: Vec::new(),
         }
     }
 
@@ -129,6 +138,9 @@ impl ObstacleMemory {
     /// spin beside the box sweeps its unseen side.
     pub fn with_shadow(mut self, shadow_m: f64) -> ObstacleMemory {
         self.shadow_m = shadow_m.max(0.0);
+        if self.shadow_m > 0.0 {
+            self.cast = vec![0; SIDE * SIDE];
+        }
         self
     }
 
@@ -207,8 +219,11 @@ impl ObstacleMemory {
                     self.seen[k] = 0;
                 }
             }
-            if occupied && self.shadow_m > 0.0 {
-                let (dx, dy) = (p[0] - self.cam[0], p[1] - self.cam[1]);
+            let (dx, dy) = (p[0] - self.cam[0], p[1] - self.cam[1]);
+            if occupied
+                && self.shadow_m > 0.0
+                && dx * dx + dy * dy <= SHADOW_RANGE_M * SHADOW_RANGE_M
+            {
                 let n = dx.hypot(dy).max(1e-9);
                 let (ux, uy) = (dx / n, dy / n);
                 self.hits
@@ -220,6 +235,13 @@ impl ObstacleMemory {
         let steps = (self.shadow_m / CELL_M).round() as usize;
         for i in 0..self.hits.len() {
             let [x, y, ux, uy] = self.hits[i];
+            let Some(origin) = self.cell([x, y]) else {
+                continue;
+            };
+            if self.cast[origin] == self.tick {
+                continue;
+            }
+            self.cast[origin] = self.tick;
             for k in 1..=steps {
                 let d = k as f64 * CELL_M;
                 if let Some(cell) = self.cell([x + d * ux, y + d * uy]) {
@@ -454,9 +476,10 @@ mod tests {
         assert!(face(&shadowed));
         assert!(occupied_at(&shadowed, 0.50) && occupied_at(&shadowed, 0.52));
         assert!(!occupied_at(&shadowed, 0.56));
-        // A spin 0.12 m from the face's middle, facing along it, is clear of the face
-        // alone and blocked by its shadow.
-        let beside = Pose2::new(0.52, -0.16, std::f64::consts::FRAC_PI_2);
+        // A spin beside the box's unseen side (0.2 m right of the face's middle, 8 cm
+        // behind the face, facing along the side) is clear of the face alone and
+        // blocked by its shadow.
+        let beside = Pose2::new(0.53, -0.2, std::f64::consts::FRAC_PI_2);
         let spin = WheelCommand::new(-0.4, 0.4);
         assert_eq!(bare.guard(&beside, spin, 0.01).1, Guarded::Clear);
         assert_ne!(shadowed.guard(&beside, spin, 0.01).1, Guarded::Clear);
