@@ -31,6 +31,7 @@
 use std::collections::VecDeque;
 
 use hansel_core::{Pose2, Stamp};
+use hansel_perception::floor_line::MAX_FLOOR_POINTS;
 use hansel_perception::FloorPoints;
 
 /// Points farther than this from the robot are forgotten, metres.
@@ -135,9 +136,13 @@ impl LineMemory {
         // The candidates: remembered points (seen facing this way) within the match
         // distance of the fresh points' bounding box, so that the pairing below looks
         // at the few hundred in view, not the whole memory.
+        let mut fresh = [[0.0f64; 2]; MAX_FLOOR_POINTS];
+        let fresh = &mut fresh[..seen.as_slice().len()];
+        for (f, p) in fresh.iter_mut().zip(seen.as_slice()) {
+            *f = pose.transform_point([p[0] as f64, p[1] as f64]);
+        }
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in seen.as_slice() {
-            let f = pose.transform_point([p[0] as f64, p[1] as f64]);
+        for f in fresh.iter() {
             for k in 0..2 {
                 lo[k] = lo[k].min(f[k] - REGISTER_MATCH_M);
                 hi[k] = hi[k].max(f[k] + REGISTER_MATCH_M);
@@ -155,9 +160,8 @@ impl LineMemory {
                 .map(|q| q.xy),
         );
         let (mut n, mut so, mut sf) = (0usize, [0.0f64; 2], [0.0f64; 2]);
-        let mut pairs = [[0.0f64; 4]; 96];
-        for p in seen.as_slice() {
-            let f = pose.transform_point([p[0] as f64, p[1] as f64]);
+        let mut pairs = [[0.0f64; 4]; MAX_FLOOR_POINTS];
+        for &f in fresh.iter() {
             let nearest = self
                 .near
                 .iter()
