@@ -457,7 +457,7 @@ impl Controller {
         d.line_source = Some(source_name(line.source));
         d.lateral_error = cues.line.error;
         d.near_area_px = line.near.map_or(0, |b| b.area_px);
-        d.confirming = cues.line.confirming;
+        d.confirming = cues.line.confirming || cues.line.confirming_corner;
         d.hue_ref = line.hue_ref;
         d.camera_height_m = line.plane.map(|p| p.camera_height_m());
         d.obstacle_m = nearest.map(|o| o.distance_m as f64);

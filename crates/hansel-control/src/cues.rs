@@ -165,7 +165,7 @@ impl CueBuilder {
             following: _,
             obstacles,
         } = *a;
-        let mut cue = self.line(line);
+        let mut cue = self.line(line, a.following);
         cue.pursuit = self.pursue(a, &cue);
         let pass = self.check_pass(stamp, cue.pursuit.as_ref(), obstacles, &pose, &wheel_pose);
         self.last_pass = pass;
@@ -261,15 +261,18 @@ impl CueBuilder {
 
     /// The line cue: the far-field gate, the corner memory, the error to steer by and
     /// the confirmation with its alignment conditions.
-    pub fn line(&mut self, line: &LineObservation) -> LineCue {
+    /// While not `following`, the corner memory keeps no side: a robot turning in
+    /// place sees the corner's exit move across the image, and a side told before the
+    /// turn steered the first ticks of P2 on the wrong edge.
+    pub fn line(&mut self, line: &LineObservation, following: bool) -> LineCue {
         let near = line.near.filter(|_| line.source == LineSource::Near);
         if let Some(b) = near {
-            let gate = self.p.line_following.far_needs_continuation_px;
-            self.near_continued = b.bbox.y as f64 <= self.height as f64 / 2.0 + gate;
-            self.corner_exit = if self.near_continued {
-                None
-            } else {
-                self.corner_exit.or(exit_side(&b, self.width))
+            self.near_continued = self.continued(&b);
+            let seen = exit_side(&b, self.width);
+            self.corner_exit = match (self.near_continued, following) {
+                (true, _) => None,
+                (false, true) => self.corner_exit.or(seen),
+                (false, false) => seen,
             };
         }
         let far_rejected = line.source == LineSource::Far && !self.near_continued;
@@ -290,6 +293,9 @@ impl CueBuilder {
             source,
             error,
             confirming: line.confirmation.confirmed() && self.along_heading(line),
+            confirming_corner: r.confirm_corner_ahead
+                && line.confirmation.confirmed()
+                && near.is_some_and(|b| self.corner_ahead(&b, line)),
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
             exit,
             pursuit: None,
@@ -310,6 +316,32 @@ impl CueBuilder {
         let (a, s) = (floor.lateral_m, floor.slope);
         let x = (-a * s / (1.0 + s * s)).max(self.nearest_floor_m);
         Some([x, floor.lateral_at(x)])
+    }
+
+    /// The near blob reached the far field's border (within
+    /// `far_needs_continuation_px`): the line runs on beyond the near field.
+    fn continued(&self, b: &BlobStats) -> bool {
+        let gate = self.p.line_following.far_needs_continuation_px;
+        b.bbox.y as f64 <= self.height as f64 / 2.0 + gate
+    }
+
+    /// `confirm_corner_ahead`: the near blob is a corner just ahead of a line that
+    /// runs from under the robot. It ends inside the near field and leaves the image by
+    /// one side (the corner's two arms), reaches the image's bottom row (the incoming
+    /// arm comes from under the camera), and its nearest centre point on the floor
+    /// lies within `confirm_max_line_offset_m` of the robot's axis. A spin that stops
+    /// across the line sees a blob leaving by both sides; a line that runs on into the
+    /// far field is judged by the alignment test.
+    fn corner_ahead(&self, b: &BlobStats, line: &LineObservation) -> bool {
+        let bottom = b.bbox.y + b.bbox.height + EDGE_PX >= self.height;
+        let nearest = line
+            .near_line
+            .and_then(|n| n.points.as_slice().first().copied());
+        let max_offset = self.p.recovery.confirm_max_line_offset_m;
+        !self.continued(b)
+            && bottom
+            && exit_side(b, self.width).is_some()
+            && nearest.is_some_and(|p| f64::from(p[1]).abs() <= max_offset)
     }
 
     /// The confirmation's alignment conditions: the near blob's line runs along the

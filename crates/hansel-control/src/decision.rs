@@ -77,6 +77,10 @@ pub struct LineCue {
     pub error: Option<f64>,
     /// This frame passes the confirmation test.
     pub confirming: bool,
+    /// This frame passes the confirmation's area and centroid tests with a corner just
+    /// ahead of a line that runs from under the robot (`confirm_corner_ahead`); it
+    /// counts only facing the expected heading within `reacquire_heading_limit_deg`.
+    pub confirming_corner: bool,
     /// A near blob of at least `candidate_area_px` is in view.
     pub candidate: bool,
     /// The near blob ends inside the near field (a corner ahead) and the line leaves
@@ -96,6 +100,7 @@ impl LineCue {
             source: LineSource::Lost,
             error: None,
             confirming: false,
+            confirming_corner: false,
             candidate: false,
             exit: None,
             pursuit: None,
@@ -823,11 +828,25 @@ impl DecisionLayer {
 
     /// Counts consecutive confirming frames; returns the new count.
     fn count_confirmation(&self, count: u32, cues: &Cues) -> u32 {
-        if cues.line.confirming && !self.reversed(cues) {
+        let aligned = cues.line.confirming && !self.reversed(cues);
+        let corner = cues.line.confirming_corner && self.faces_expected(cues);
+        if aligned || corner {
             count + 1
         } else {
             0
         }
+    }
+
+    /// The robot faces within `reacquire_heading_limit_deg` of the heading the line is
+    /// expected to run (never a corner's wider limit): a corner ahead is a confirmation
+    /// only where the robot faces its incoming segment, the way the line was followed.
+    /// Without an expected heading nothing vouches for that.
+    fn faces_expected(&self, cues: &Cues) -> bool {
+        let r = &self.p.recovery;
+        self.heading_at_loss.is_some_and(|expected| {
+            hansel_core::pose::wrap_angle(cues.pose.theta - expected).abs()
+                <= r.reacquire_heading_limit_deg.to_radians()
+        })
     }
 
     /// True when `reject_reversed` is on and the robot does not face the way the line

@@ -303,6 +303,16 @@ pub struct RecoveryParams {
     /// more than 0.25 m from the line false, and a spin 0.3 m beside the line sees it
     /// well. 10 m = off, the paper's test.
     pub confirm_max_line_offset_m: f64,
+    /// A frame whose near blob is a corner just ahead of a line that runs from under
+    /// the robot (it ends inside the near field, leaves the image by one side, reaches
+    /// the image's bottom row, and its nearest point lies within
+    /// `confirm_max_line_offset_m` of the axis) passes the alignment test, where the
+    /// robot faces within `reacquire_heading_limit_deg` of the expected heading (never
+    /// through a corner's wider limit). The two arms of a corner's blob cut the
+    /// centroid row far wider than one line, so a Stage 2 arrival at a crumb 0.2-0.3 m
+    /// before a sharp corner, facing the course's way, refused the line it stood on
+    /// and spent the budget (built-in triangle office, random 1001 pair 26).
+    pub confirm_corner_ahead: bool,
     /// At the start, before the line was ever followed, search for it by turning within
     /// this of the start heading (the robot starts aligned with the line, so that is
     /// the course's way), and follow it once a candidate is in view there for
@@ -371,6 +381,7 @@ impl Default for RecoveryParams {
             reversal_limit_deg: 150.0,
             confirm_max_line_angle_deg: 90.0,
             confirm_max_line_offset_m: 10.0,
+            confirm_corner_ahead: false,
             reacquire_heading_limit_deg: 150.0,
             acquire_heading_limit_deg: 0.0,
             acquire_frames: 2,

@@ -52,7 +52,8 @@ pub struct LineLog {
     pub source: Option<String>,
     pub error: Option<f64>,
     pub near_area_px: u32,
-    /// The frame passed the confirmation test and its alignment conditions.
+    /// The frame passed the confirmation test and its alignment conditions (or, with
+    /// `confirm_corner_ahead`, showed a corner just ahead).
     pub confirming: bool,
     pub near_top_px: Option<u32>,
     pub corner_exit: Option<String>,

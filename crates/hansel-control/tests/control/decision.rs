@@ -40,6 +40,7 @@ fn line(e: f64) -> LineCue {
         source: LineSource::Near,
         error: Some(e),
         confirming: true,
+        confirming_corner: false,
         candidate: true,
         exit: None,
         pursuit: None,
@@ -59,6 +60,7 @@ fn seen() -> LineCue {
         source: LineSource::Near,
         error: Some(0.1),
         confirming: false,
+        confirming_corner: false,
         candidate: false,
         exit: None,
         pursuit: None,
@@ -72,6 +74,7 @@ fn candidate() -> LineCue {
         source: LineSource::Near,
         error: Some(0.1),
         confirming: false,
+        confirming_corner: false,
         candidate: true,
         exit: None,
         pursuit: None,
@@ -84,6 +87,7 @@ fn far(e: f64) -> LineCue {
         source: LineSource::Far,
         error: Some(e),
         confirming: false,
+        confirming_corner: false,
         candidate: false,
         exit: None,
         pursuit: None,
@@ -1403,6 +1407,53 @@ fn after_a_corner_tuned_accepts_the_outgoing_branch_on_the_corner_side_only() {
     assert!(confirms_at(&mut s, -turn));
     let mut s = tuned_lost(Some(Side::Right));
     assert!(!confirms_at(&mut s, 180.0));
+}
+
+/// A corner just ahead (`confirming_corner`), failing the alignment test.
+fn corner_ahead() -> LineCue {
+    LineCue {
+        confirming: false,
+        confirming_corner: true,
+        ..corner(0.0, Side::Left)
+    }
+}
+
+/// Shows `cue` at `heading_deg` for N_confirm frames; true if reacquired.
+fn reacquires_with(s: &mut Script, heading_deg: f64, cue: LineCue) -> bool {
+    s.pose = Pose2::new(0.0, 0.0, heading_deg.to_radians());
+    let n = s.p().recovery.n_confirm as usize;
+    s.run(n, cue)
+        .iter()
+        .any(|t| t.has(|e| matches!(e, Event::Reacquired { .. })))
+}
+
+#[test]
+fn a_corner_ahead_confirms_only_facing_the_way_the_line_was_followed() {
+    let p = profile("tuned").recovery;
+    let limit = p.reacquire_heading_limit_deg;
+    for side in [None, Some(Side::Left)] {
+        for (h, ok) in [(0.0, true), (limit - 5.0, true), (-(limit - 5.0), true)] {
+            let mut s = tuned_lost(side);
+            assert_eq!(
+                reacquires_with(&mut s, h, corner_ahead()),
+                ok,
+                "{side:?} {h}"
+            );
+        }
+        // Beyond the straight limit, even toward a corner seen before the loss, where
+        // an aligned confirmation is accepted up to `reversal_limit_deg`.
+        for h in [limit + 10.0, 125.0, -125.0, 180.0] {
+            let mut s = tuned_lost(side);
+            assert!(!reacquires_with(&mut s, h, corner_ahead()), "{side:?} {h}");
+        }
+    }
+    assert!(125.0 < p.reversal_limit_deg);
+    let mut s = tuned_lost(Some(Side::Left));
+    assert!(confirms_at(&mut s, 125.0));
+    // With no heading ever followed, nothing vouches for the corner's incoming arm.
+    let mut s = Script::load("tuned");
+    s.run_until(lost(), 200, |e| matches!(e, Event::LineLost { .. }));
+    assert!(!reacquires_with(&mut s, 0.0, corner_ahead()));
 }
 
 #[test]
