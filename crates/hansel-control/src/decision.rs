@@ -502,6 +502,14 @@ impl DecisionLayer {
                 ),
                 behaviour: Behaviour::AvoidWarn,
             }
+        } else if a.warn_hold_without_line && !cues.line.visible() {
+            // Nothing of the line to steer by: slow, and hold the course it was followed
+            // on (`warn_hold_without_line`).
+            let (c, k) = (self.last_follow, a.warn_speed_scale);
+            Plan {
+                command: WheelCommand::new(k * c.left, k * c.right),
+                behaviour: Behaviour::AvoidWarn,
+            }
         } else {
             // Slow, steer toward the larger gap; keep the line's PD term while it is in
             // view, so that passing an obstacle does not throw the line away.

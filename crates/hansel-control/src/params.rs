@@ -190,6 +190,13 @@ pub struct AvoidanceParams {
     /// The farthest the path may move off the line to pass, metres (0.06: the line
     /// stays in the near field's view).
     pub pass_max_shift_m: f64,
+    /// In the warn zone with neither the line in view nor a remembered line ahead,
+    /// hold the last followed command at `warn_speed_scale` instead of steering toward
+    /// the larger gap (false: the paper's steer). Blind, the gap's steer throws the
+    /// line away: where the remembered line ended before a corner, a far wall's warn
+    /// turned the robot 18 deg off the incoming segment into a cone beside it (random
+    /// 5005 pair 46). The pivot within d_near is unchanged.
+    pub warn_hold_without_line: bool,
 }
 
 impl Default for AvoidanceParams {
@@ -210,6 +217,7 @@ impl Default for AvoidanceParams {
             hold_side: false,
             pass_clearance_m: 0.0,
             pass_max_shift_m: 0.06,
+            warn_hold_without_line: false,
         }
     }
 }

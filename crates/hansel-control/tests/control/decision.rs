@@ -945,6 +945,31 @@ fn a_threat_within_d_warn_overrides_following() {
 }
 
 #[test]
+fn with_warn_hold_a_warn_without_the_line_holds_the_followed_course_slowed() {
+    let mut p = profile("paper");
+    p.avoidance.warn_hold_without_line = true;
+    let mut s = Script::new(p);
+    let a = s.p().avoidance.clone();
+    // Following a gentle right curve, then the line goes out of view.
+    s.run(20, line(0.2));
+    let followed = s.tick(line(0.2)).command();
+    assert!(followed.left > followed.right, "{followed:?}");
+    s.threat = Some(a.d_warn_m - 0.1);
+    s.gap = Some(Side::Left);
+    let t = s.tick(lost());
+    assert_eq!(t.behaviour(), Behaviour::AvoidWarn);
+    let k = a.warn_speed_scale;
+    let expect = WheelCommand::new(k * followed.left, k * followed.right);
+    assert_eq!(t.command(), expect, "not toward the left gap");
+    // With the line in view, the paper's steer toward the gap as before.
+    let c = s.tick(line(0.0)).command();
+    assert!(c.right > c.left, "{c:?}");
+    // Within d_near, the pivot.
+    s.threat = Some(a.d_near_m - 0.1);
+    assert_eq!(s.tick(lost()).behaviour(), Behaviour::AvoidPivot);
+}
+
+#[test]
 fn a_threat_overrides_recovery_and_freezes_the_spin_timer() {
     let mut s = Script::load("paper");
     let a = s.p().avoidance.clone();
