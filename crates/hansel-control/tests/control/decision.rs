@@ -206,8 +206,16 @@ impl Script {
     /// Follows for a second with error `e`, then loses the line; asserts the grace
     /// window and returns the tick of `LineLost` (which is also Stage 1's start).
     fn follow_then_lose(&mut self, e: f64) -> usize {
+        // A profile with the start search holds its first frames of the line.
+        let r = &self.p().recovery;
+        let start = if r.acquire_heading_limit_deg > 0.0 {
+            r.acquire_frames as usize
+        } else {
+            0
+        };
         for t in self.run(20, line(e)) {
-            assert_eq!(t.behaviour(), Behaviour::Follow, "{t:?}");
+            let searching = t.k < start && t.behaviour() == Behaviour::Acquire;
+            assert!(t.behaviour() == Behaviour::Follow || searching, "{t:?}");
         }
         let k0 = self.next;
         let g = ticks(self.p().recovery.grace_s);
@@ -1476,16 +1484,23 @@ fn a_corner_ahead_confirms_only_facing_the_way_the_line_was_followed() {
     let mut s = tuned_lost(Some(Side::Left));
     assert!(confirms_at(&mut s, 125.0));
     // With no heading ever followed, nothing vouches for the corner's incoming arm.
-    let mut s = Script::load("tuned");
-    s.run_until(lost(), 200, |e| matches!(e, Event::LineLost { .. }));
+    let mut s = tuned_lost_at_the_start();
     assert!(!reacquires_with(&mut s, 0.0, corner_ahead()));
+}
+
+/// `tuned` without the start search, lost at its start: the line was never followed.
+fn tuned_lost_at_the_start() -> Script {
+    let mut p = profile("tuned");
+    p.recovery.acquire_heading_limit_deg = 0.0;
+    let mut s = Script::new(p);
+    s.run_until(lost(), 200, |e| matches!(e, Event::LineLost { .. }));
+    s
 }
 
 #[test]
 fn without_a_line_ever_followed_tuned_has_no_direction_to_hold_a_confirmation_to() {
     // A start where the camera cannot see the line (just short of a sharp apex).
-    let mut s = Script::load("tuned");
-    s.run_until(lost(), 200, |e| matches!(e, Event::LineLost { .. }));
+    let mut s = tuned_lost_at_the_start();
     assert!(confirms_at(&mut s, 127.0));
 }
 

@@ -67,36 +67,40 @@ fn the_built_in_profiles_survive_their_own_printing() {
 }
 
 #[test]
-fn the_development_profiles_are_tuned_plus_their_options() {
+fn the_development_profiles_are_tuned_less_the_options_added_since() {
     // docs/results.md measures them under these names; they must load, and hold
-    // `tuned`'s values everywhere but in the options they are about.
+    // `tuned`'s values everywhere but in the options added to it after them (newest
+    // first: each is the next one less its options).
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/profiles/development");
-    let tuned = ControlParams::load("tuned").unwrap();
-    let g = ControlParams::load(&format!("{dir}/generalise.toml")).unwrap();
-    let f = ControlParams::load(&format!("{dir}/gf.toml")).unwrap();
-    let mut expect = tuned.clone();
-    expect.profile = "generalise".into();
-    expect.perception.hue_seed = hansel_perception::HueSeed::LineBlob;
-    expect.perception.hue_circular = true;
-    expect.perception.far_delta_h = Some(12.0);
-    expect.line_following.method = hansel_control::params::Follower::Memory;
-    expect.line_following.lookahead_m = 0.12;
-    expect.line_following.curve_slowdown_m = 0.25;
-    expect.recovery.acquire_heading_limit_deg = 100.0;
-    expect.safety.obstacle_memory_s = 10.0;
-    assert_eq!(g, expect);
-    expect.profile = "gf".into();
-    expect.perception.remove_object_feet = true;
-    expect.perception.learn_line_width = true;
-    assert_eq!(f, expect);
-    let r = ControlParams::load(&format!("{dir}/gfr.toml")).unwrap();
+    let load = |name: &str| ControlParams::load(&format!("{dir}/{name}.toml")).unwrap();
+    let mut expect = ControlParams::load("tuned").unwrap();
     expect.profile = "gfr".into();
-    expect.recovery.acquire_spin_fraction = 0.2;
-    expect.perception.floor_prior_max_tilt_deg = 10.0;
-    expect.dead_reckoning.max_disagreement_m = 0.004;
-    expect.line_following.register_memory = true;
-    expect.safety.obstacle_shadow_m = 0.08;
-    assert_eq!(r, expect);
+    expect.recovery.confirm_corner_ahead = false;
+    expect.avoidance.warn_hold_without_line = false;
+    assert_eq!(load("gfr"), expect);
+    expect.profile = "gf".into();
+    expect.recovery.acquire_spin_fraction = 0.4;
+    expect.perception.floor_prior_max_tilt_deg = 0.0;
+    expect.dead_reckoning.max_disagreement_m = 0.0;
+    expect.line_following.register_memory = false;
+    expect.safety.obstacle_shadow_m = 0.0;
+    assert_eq!(load("gf"), expect);
+    expect.profile = "generalise".into();
+    expect.perception.remove_object_feet = false;
+    expect.perception.learn_line_width = false;
+    assert_eq!(load("generalise"), expect);
+    // `tuned` of the built-in courses, before the generalisation options.
+    let defaults = ControlParams::default();
+    expect.profile = "tuned-builtin".into();
+    expect.perception.hue_seed = defaults.perception.hue_seed;
+    expect.perception.hue_circular = false;
+    expect.perception.far_delta_h = None;
+    expect.line_following.method = defaults.line_following.method;
+    expect.line_following.lookahead_m = defaults.line_following.lookahead_m;
+    expect.line_following.curve_slowdown_m = defaults.line_following.curve_slowdown_m;
+    expect.recovery.acquire_heading_limit_deg = 0.0;
+    expect.safety.obstacle_memory_s = 0.0;
+    assert_eq!(load("tuned-builtin"), expect);
 }
 
 #[test]
