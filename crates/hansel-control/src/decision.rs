@@ -850,11 +850,16 @@ impl DecisionLayer {
     /// only where the robot faces its incoming segment, the way the line was followed.
     /// Without an expected heading nothing vouches for that.
     fn faces_expected(&self, cues: &Cues) -> bool {
-        let r = &self.p.recovery;
-        self.heading_at_loss.is_some_and(|expected| {
-            hansel_core::pose::wrap_angle(cues.pose.theta - expected).abs()
-                <= r.reacquire_heading_limit_deg.to_radians()
-        })
+        let limit = self.p.recovery.reacquire_heading_limit_deg.to_radians();
+        self.deviation_from_expected(cues)
+            .is_some_and(|dev| dev.abs() <= limit)
+    }
+
+    /// The robot's heading less the heading the line is expected to run (positive:
+    /// turned left of it), radians, when one is known.
+    fn deviation_from_expected(&self, cues: &Cues) -> Option<f64> {
+        self.heading_at_loss
+            .map(|expected| hansel_core::pose::wrap_angle(cues.pose.theta - expected))
     }
 
     /// True when `reject_reversed` is on and the robot does not face the way the line
@@ -863,11 +868,12 @@ impl DecisionLayer {
     /// loss, where the outgoing segment may be up to `reversal_limit_deg` round.
     fn reversed(&self, cues: &Cues) -> bool {
         let r = &self.p.recovery;
-        let Some(expected) = self.heading_at_loss.filter(|_| r.reject_reversed) else {
+        let Some(dev) = self
+            .deviation_from_expected(cues)
+            .filter(|_| r.reject_reversed)
+        else {
             return false;
         };
-        // Positive: turned left of the expected direction.
-        let dev = hansel_core::pose::wrap_angle(cues.pose.theta - expected);
         let straight = r.reacquire_heading_limit_deg.to_radians();
         let corner = r
             .reversal_limit_deg
@@ -925,14 +931,13 @@ impl DecisionLayer {
         // there (a worn stretch, a passing shadow), and a full turn away from it costs
         // a whole revolution to come back. Sweeping ticks do not count against T_spin.
         let mut clockwise = clockwise;
-        let sweeping = match self.heading_at_loss {
-            Some(expected)
+        let sweeping = match self.deviation_from_expected(cues) {
+            Some(dev)
                 if cycle == 0
                     && r.sweep_deg > 0.0
                     && self.corner_at_loss.is_none()
                     && self.swept_s < r.sweep_s - 1e-9 =>
             {
-                let dev = hansel_core::pose::wrap_angle(cues.pose.theta - expected);
                 if dev > r.sweep_deg.to_radians() {
                     clockwise = true;
                 } else if dev < -r.sweep_deg.to_radians() {

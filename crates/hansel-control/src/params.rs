@@ -317,9 +317,9 @@ pub struct RecoveryParams {
     /// `confirm_max_line_offset_m` of the axis) passes the alignment test, where the
     /// robot faces within `reacquire_heading_limit_deg` of the expected heading (never
     /// through a corner's wider limit). The two arms of a corner's blob cut the
-    /// centroid row far wider than one line, so a Stage 2 arrival at a crumb 0.2-0.3 m
-    /// before a sharp corner, facing the course's way, refused the line it stood on
-    /// and spent the budget (built-in triangle office, random 1001 pair 26).
+    /// centroid row far wider than one line (52-71 deg read), so a Stage 2 arrival at a
+    /// crumb 0.3-0.4 m before a sharp corner, facing the course's way, refused the line
+    /// it stood on and spent the budget (built-in triangle office, random 1001 pair 26).
     pub confirm_corner_ahead: bool,
     /// At the start, before the line was ever followed, search for it by turning within
     /// this of the start heading (the robot starts aligned with the line, so that is
