@@ -217,6 +217,9 @@ pub struct DecisionLayer {
     /// The last tick that pursued the remembered line (`method = memory`): the corner
     /// manoeuvre and the grace window run from the later of this and the loss of view.
     pursued_at: Option<Stamp>,
+    /// The last tick with the line in view or a remembered line ahead to steer by (the
+    /// warn zone's hold without the line runs for the grace window from it).
+    guided_at: Option<Stamp>,
     /// The heading at the first tick, and the acquisition's state (turning left?,
     /// frames in view so far).
     start_heading: Option<f64>,
@@ -257,6 +260,7 @@ impl DecisionLayer {
             corner_past_crumb: None,
             swept_s: 0.0,
             pursued_at: None,
+            guided_at: None,
             start_heading: None,
             acquire_left: true,
             acquire_count: 0,
@@ -373,6 +377,9 @@ impl DecisionLayer {
         self.start_heading.get_or_insert(cues.pose.theta);
         // The grace window's clock runs whatever else happens.
         self.track_loss(cues, events);
+        if cues.line.visible() || cues.line.pursuit.is_some() {
+            self.guided_at = Some(now);
+        }
         // P1 takes precedence over everything.
         if let Some(plan) = self.avoidance(cues, events) {
             return plan;
@@ -407,6 +414,18 @@ impl DecisionLayer {
                 });
             }
         }
+    }
+
+    /// How long the line has been out of view, seconds (0 while seen). With the line
+    /// memory, the absence counts from when the remembered line ran out (the robot is
+    /// then at its end: a corner's apex).
+    fn absent_s(&self, now: Stamp) -> f64 {
+        let memory = self.p.line_following.method == Follower::Memory;
+        let since = self.lost_since.map_or(now, |l| match self.pursued_at {
+            Some(p) if memory => l.max(p),
+            _ => l,
+        });
+        now.secs_since(since)
     }
 
     // ---- P1
@@ -502,9 +521,15 @@ impl DecisionLayer {
                 ),
                 behaviour: Behaviour::AvoidWarn,
             }
-        } else if a.warn_hold_without_line && !cues.line.visible() {
+        } else if a.warn_hold_without_line
+            && !cues.line.visible()
+            && self
+                .guided_at
+                .is_some_and(|t| now.secs_since(t) <= self.p.recovery.grace_s + 1e-9)
+        {
             // Nothing of the line to steer by: slow, and hold the course it was followed
-            // on (`warn_hold_without_line`).
+            // on (`warn_hold_without_line`), for the grace window: beyond it the line is
+            // not just out of view, and a held course drives away from it.
             let (c, k) = (self.last_follow, a.warn_speed_scale);
             Plan {
                 command: WheelCommand::new(k * c.left, k * c.right),
@@ -646,13 +671,7 @@ impl DecisionLayer {
         if let Some(plan) = self.pd(cues) {
             return plan;
         }
-        // With the line memory, the line's absence counts from when the remembered
-        // line ran out (the robot is then at its end: a corner's apex).
-        let since = self.lost_since.map_or(now, |l| match self.pursued_at {
-            Some(p) if memory => l.max(p),
-            _ => l,
-        });
-        let absent = now.secs_since(since);
+        let absent = self.absent_s(now);
         let lf = &self.p.line_following;
         let corner = self.corner_at_loss.filter(|_| lf.corner_turn > 0.0);
         let pivot = |side: Side| {

@@ -190,12 +190,14 @@ pub struct AvoidanceParams {
     /// The farthest the path may move off the line to pass, metres (0.06: the line
     /// stays in the near field's view).
     pub pass_max_shift_m: f64,
-    /// In the warn zone with neither the line in view nor a remembered line ahead,
-    /// hold the last followed command at `warn_speed_scale` instead of steering toward
-    /// the larger gap (false: the paper's steer). Blind, the gap's steer throws the
-    /// line away: where the remembered line ended before a corner, a far wall's warn
-    /// turned the robot 18 deg off the incoming segment into a cone beside it (random
-    /// 5005 pair 46). The pivot within d_near is unchanged.
+    /// In the warn zone with neither the line in view nor a remembered line ahead, for
+    /// at most the grace window, hold the last followed command at `warn_speed_scale`
+    /// instead of steering toward the larger gap (false: the paper's steer). Blind, the
+    /// gap's steer throws the line away: where the remembered line ended before a
+    /// corner, a far wall's warn turned the robot 18 deg off the incoming segment into
+    /// a cone beside it (random 5005 pair 46). Unbounded, the hold drove a robot that a
+    /// pivot had turned off the line 1.1 m away from it for 13 s (1001 run 115). The
+    /// pivot within d_near is unchanged.
     pub warn_hold_without_line: bool,
 }
 

@@ -969,6 +969,17 @@ fn with_warn_hold_a_warn_without_the_line_holds_the_followed_course_slowed() {
     let k = a.warn_speed_scale;
     let expect = WheelCommand::new(k * followed.left, k * followed.right);
     assert_eq!(t.command(), expect, "not toward the left gap");
+    // For the grace window from the last frame with the line; then the line is not
+    // just out of view, and the paper's steer toward the gap takes over.
+    let g = ticks(s.p().recovery.grace_s);
+    for t in s.run(g - 1, lost()) {
+        assert_eq!(t.command(), expect, "{t:?}");
+    }
+    let c = s.tick(lost()).command();
+    assert!(
+        c.right > c.left,
+        "after the grace window, toward the left gap: {c:?}"
+    );
     // With the line in view, the paper's steer toward the gap as before.
     let c = s.tick(line(0.0)).command();
     assert!(c.right > c.left, "{c:?}");
