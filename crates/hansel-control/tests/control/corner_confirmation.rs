@@ -21,9 +21,7 @@ points = [[0.0, 0.0], [2.0, 0.0], [1.0, 1.732]]
 "#;
 
 fn params(corner: bool) -> ControlParams {
-    let mut p = ControlParams::load("crates/hansel-control/profiles/development/gfr.toml")
-        .or_else(|_| ControlParams::load("profiles/development/gfr.toml"))
-        .expect("the gfr profile");
+    let mut p = ControlParams::load("tuned").expect("the tuned profile");
     p.recovery.confirm_corner_ahead = corner;
     p.for_camera(&Intrinsics::paper())
 }
