@@ -266,9 +266,9 @@ impl CueBuilder {
     /// turn steered the first ticks of P2 on the wrong edge.
     pub fn line(&mut self, line: &LineObservation, following: bool) -> LineCue {
         let near = line.near.filter(|_| line.source == LineSource::Near);
+        let seen = near.and_then(|b| exit_side(&b, self.width));
         if let Some(b) = near {
             self.near_continued = self.continued(&b);
-            let seen = exit_side(&b, self.width);
             self.corner_exit = match (self.near_continued, following) {
                 (true, _) => None,
                 (false, true) => self.corner_exit.or(seen),
@@ -295,7 +295,7 @@ impl CueBuilder {
             confirming: line.confirmation.confirmed() && self.along_heading(line),
             confirming_corner: r.confirm_corner_ahead
                 && line.confirmation.confirmed()
-                && near.is_some_and(|b| self.corner_ahead(&b, line)),
+                && near.is_some_and(|b| self.corner_ahead(&b, line, seen)),
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
             exit,
             pursuit: None,
@@ -332,15 +332,16 @@ impl CueBuilder {
     /// lies within `confirm_max_line_offset_m` of the robot's axis. A spin that stops
     /// across the line sees a blob leaving by both sides; a line that runs on into the
     /// far field is judged by the alignment test.
-    fn corner_ahead(&self, b: &BlobStats, line: &LineObservation) -> bool {
+    /// `seen` is this frame's exit side of `b`, `self.near_continued` its continuation.
+    fn corner_ahead(&self, b: &BlobStats, line: &LineObservation, seen: Option<Side>) -> bool {
         let bottom = b.bbox.y + b.bbox.height + EDGE_PX >= self.height;
         let nearest = line
             .near_line
             .and_then(|n| n.points.as_slice().first().copied());
         let max_offset = self.p.recovery.confirm_max_line_offset_m;
-        !self.continued(b)
+        !self.near_continued
             && bottom
-            && exit_side(b, self.width).is_some()
+            && seen.is_some()
             && nearest.is_some_and(|p| f64::from(p[1]).abs() <= max_offset)
     }
 
