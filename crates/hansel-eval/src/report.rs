@@ -372,6 +372,15 @@ pub fn write_report(
         html.push_str("</tr>");
     }
     html.push_str("</table>");
+    if results.protocol == "gap" {
+        let across = format!(
+            "Across the worn stretch (ground truth: past its end, on the line): {} of {} \
+             successes and {} of {} absorbed faults.",
+            o.successes_across_gap, o.successes, o.absorbed_across_gap, o.absorbed
+        );
+        let _ = writeln!(md, "\n{across}");
+        let _ = write!(html, "<p>{}</p>", esc(&across));
+    }
     if let Some(g) = &results.generalisation {
         let (m, h) = crate::generalisation::report_section(dir, g, records);
         md.push_str(&m);

@@ -47,6 +47,12 @@ pub struct Summary {
     /// `GroundTruth::agrees_with_reacquisition`).
     #[serde(default)]
     pub view_only_confirmations: usize,
+    /// `gap`: successes after which the robot drove past the worn stretch on the line
+    /// (the rest confirmed the line behind it), and absorbed faults that crossed it.
+    #[serde(default)]
+    pub successes_across_gap: usize,
+    #[serde(default)]
+    pub absorbed_across_gap: usize,
     /// Odometry error at true confirmations, metres.
     pub vo_error_at_confirmation_m: TimeStats,
 }
@@ -80,6 +86,7 @@ impl Summary {
                     s.reversed_confirmations += reversed as usize;
                     let by_view = sc.confirmation.as_ref().is_some_and(|c| c.by_view_only);
                     s.view_only_confirmations += by_view as usize;
+                    s.successes_across_gap += (sc.crossed_gap == Some(true)) as usize;
                 }
                 Outcome::Failure => {
                     s.episodes += 1;
@@ -87,7 +94,10 @@ impl Summary {
                         *s.failures.entry(c.name().to_owned()).or_default() += 1;
                     }
                 }
-                Outcome::Absorbed => s.absorbed += 1,
+                Outcome::Absorbed => {
+                    s.absorbed += 1;
+                    s.absorbed_across_gap += (sc.crossed_gap == Some(true)) as usize;
+                }
                 Outcome::NoFault => s.no_fault += 1,
             }
             s.loss_before_fault += (sc.outcome.is_scored() && sc.loss_before_fault) as usize;

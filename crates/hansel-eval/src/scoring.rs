@@ -217,6 +217,12 @@ pub struct Score {
     /// first one's time: against `onset_s` of a `kidnap` fault, a true detection.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub kidnaps_detected_s: Vec<f64>,
+    /// A `gap` fault only: the robot drove past the worn stretch's end, on the line
+    /// (ground truth), before the episode was decided and followed. A success that
+    /// confirms the line *behind* the stretch and loses it there again is a success by
+    /// PROTOCOL.md section 5 that never crossed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crossed_gap: Option<bool>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -238,7 +244,14 @@ pub struct Scorer {
     score: Score,
     /// A recovery from a loss declared before the fault is running.
     pre_fault_recovering: bool,
+    /// Progress along the course (ground truth) past which a worn stretch is crossed.
+    crossing_progress_m: Option<f64>,
 }
+
+/// How far past a worn stretch's end, and how near the line, the robot must be to have
+/// crossed it, metres.
+const CROSSED_PAST_M: f64 = 0.05;
+const CROSSED_NEAR_LINE_M: f64 = 0.1;
 
 impl Scorer {
     pub fn new(plan: &FaultPlan, rules: ScoringRules) -> Scorer {
@@ -255,6 +268,7 @@ impl Scorer {
             absorb_after_onset_s,
             phase: Phase::BeforeLoss,
             pre_fault_recovering: false,
+            crossing_progress_m: None,
             score: Score {
                 outcome: Outcome::NoFault,
                 cause: None,
@@ -276,8 +290,17 @@ impl Scorer {
                 max_excursion_m: 0.0,
                 collision_with: None,
                 kidnaps_detected_s: Vec::new(),
+                crossed_gap: None,
             },
         }
+    }
+
+    /// Scores whether the robot crosses a worn stretch that ends at `progress_m` of
+    /// progress along the course from the start ([`Score::crossed_gap`]).
+    pub fn crossing_at(mut self, progress_m: f64) -> Scorer {
+        self.crossing_progress_m = Some(progress_m);
+        self.score.crossed_gap = Some(false);
+        self
     }
 
     /// True once the outcome and the follow-up are complete: the run can stop.
@@ -329,6 +352,14 @@ impl Scorer {
                 return;
             }
             self.event(e, rec);
+        }
+        if let Some(end) = self.crossing_progress_m {
+            let truth = &rec.truth;
+            if truth.progress_m >= end + CROSSED_PAST_M
+                && truth.robot_to_line_m <= CROSSED_NEAR_LINE_M
+            {
+                self.score.crossed_gap = Some(true);
+            }
         }
         match self.phase {
             Phase::BeforeLoss => match self.score.onset_s {
@@ -487,7 +518,12 @@ impl ScoredEpisode {
         rules: ScoringRules,
     ) -> Result<ScoredEpisode, EvalError> {
         let episode = Episode::new(scene, spec, params)?;
-        let scorer = Scorer::new(episode.sim.plan(), rules);
+        let plan = episode.sim.plan();
+        let mut scorer = Scorer::new(plan, rules);
+        if let Some((start, end)) = plan.gap_arc_m() {
+            let lead = plan.lead_m(&episode.sim.scene().course);
+            scorer = scorer.crossing_at(lead + (end - start));
+        }
         Ok(ScoredEpisode {
             episode,
             scorer,

@@ -202,6 +202,14 @@ fn summary(out: &std::path::Path, r: &hansel_eval::Results) {
     if let (Some(a), Some(m)) = (all_runs, line.as_object_mut()) {
         m.insert("all_runs".into(), a);
     }
+    if let (true, Some(m)) = (r.protocol == "gap", line.as_object_mut()) {
+        m.insert(
+            "across_gap".into(),
+            serde_json::json!({
+                "successes": o.successes_across_gap, "absorbed": o.absorbed_across_gap,
+            }),
+        );
+    }
     println!("{line}");
 }
 

@@ -382,3 +382,42 @@ fn finishing_early_scores_what_stands() {
     let s = log.scorer.clone().finish(10.0);
     assert_eq!(s.cause, Some(FailureCause::Timeout));
 }
+
+/// A `gap` success counts as across the worn stretch only once ground truth has the
+/// robot past its end on the line: a confirmation behind the stretch that loses the
+/// line there again never crossed, nor does a robot past the end but off the line.
+#[test]
+fn a_gap_success_crossed_only_when_the_robot_passes_the_stretch_on_the_line() {
+    let gap = FaultPlan::Gap {
+        start_arc_m: 2.0,
+        length_m: 0.5,
+    };
+    // The stretch ends 1.0 + 0.5 m of progress from the start.
+    let run = |progress_after_m: f64, off_line_m: f64| {
+        let mut log = Log {
+            scorer: Scorer::new(&gap, ScoringRules::default()).crossing_at(1.5),
+            t: 0.0,
+            truth: GroundTruth {
+                progress_m: 0.9,
+                ..on_line()
+            },
+        };
+        log.at(4.0, |t| vec![w(WorldEvent::FaultOnset { t_s: t })])
+            .at(4.6, |t| vec![lost(t), stage1(t, 1)])
+            .at(8.0, |t| vec![reacquired(t, 1)]);
+        assert_eq!(log.score().crossed_gap, Some(false));
+        log.truth.progress_m = progress_after_m;
+        log.truth.robot_to_line_m = off_line_m;
+        log.until(12.0);
+        let s = log.score();
+        assert_eq!(s.outcome, Outcome::Success);
+        s.crossed_gap
+    };
+    assert_eq!(run(1.6, 0.02), Some(true));
+    assert_eq!(run(1.5, 0.02), Some(false), "at the end, not past it");
+    assert_eq!(run(1.2, 0.02), Some(false), "behind the stretch");
+    assert_eq!(run(1.6, 0.3), Some(false), "past it, but off the line");
+    // Another fault kind has no crossing to score.
+    let log = Log::new(paper_fault());
+    assert_eq!(log.score().crossed_gap, None);
+}
