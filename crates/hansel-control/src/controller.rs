@@ -272,6 +272,7 @@ impl Controller {
             wheel_pose: self.wheel_pose,
             following,
             obstacles: self.obstacles.as_ref(),
+            crumbs: &self.line_map,
         });
 
         // ---- Plan

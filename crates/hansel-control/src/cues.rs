@@ -28,6 +28,7 @@
 //!   the threat, and the test above judges only what lies beyond.
 
 use hansel_core::{CameraMount, Intrinsics, Pose2, RobotParams, Stamp, WheelCommand};
+use hansel_odometry::LineMap;
 use hansel_perception::{
     BlobStats, FloorPoints, LineObservation, LineSource, NearLine, ObstacleReport, ObstacleSource,
     Side,
@@ -69,7 +70,20 @@ pub struct Analyzed<'a> {
     pub following: bool,
     /// The short-term obstacle memory, if kept.
     pub obstacles: Option<&'a ObstacleMemory>,
+    /// The breadcrumbs (the line driven), in the pose's frame.
+    pub crumbs: &'a LineMap,
 }
+
+/// A near line is the line already driven when at least `DRIVEN_SHARE` of its floor
+/// points lie within `DRIVEN_NEAR_M` of the breadcrumbs dropped over the last
+/// `DRIVEN_RECENT_M` of following (the crumbs sit on the line, a few millimetres off
+/// while following; the odometry drifts well under a centimetre over that distance).
+/// Older crumbs are left out: after a lap they cover the course ahead too.
+const DRIVEN_NEAR_M: f64 = 0.06;
+const DRIVEN_RECENT_M: f64 = 3.0;
+const DRIVEN_SHARE: f64 = 0.6;
+/// Fewer points than this tell nothing.
+const DRIVEN_MIN_POINTS: usize = 3;
 
 /// The cue builder and its memory across frames.
 #[derive(Clone, Debug)]
@@ -164,8 +178,13 @@ impl CueBuilder {
             wheel_pose,
             following: _,
             obstacles,
+            crumbs,
         } = *a;
         let mut cue = self.line(line, a.following);
+        cue.on_driven_line = line
+            .near_line
+            .filter(|_| cue.source == LineSource::Near)
+            .is_some_and(|n| on_driven_line(n.points.as_slice(), &pose, crumbs));
         cue.pursuit = self.pursue(a, &cue);
         let pass = self.check_pass(stamp, cue.pursuit.as_ref(), obstacles, &pose, &wheel_pose);
         self.last_pass = pass;
@@ -281,6 +300,7 @@ impl CueBuilder {
         } else {
             (line.source, line.lateral_error())
         };
+        let beyond = line.lateral_error().filter(|_| far_rejected);
         let exit = near.and(self.corner_exit);
         let error = match (exit, near) {
             (Some(side), Some(b)) if self.p.line_following.corner_steer_incoming => {
@@ -300,6 +320,8 @@ impl CueBuilder {
             exit,
             pursuit: None,
             approach: self.approach(line),
+            beyond,
+            on_driven_line: false,
         }
     }
 
@@ -429,6 +451,25 @@ impl CueBuilder {
                 may_pivot: true,
             })
     }
+}
+
+/// The near line's floor `points` (robot frame) lie on the line already driven: see
+/// `DRIVEN_SHARE`.
+fn on_driven_line(points: &[[f32; 2]], pose: &Pose2, crumbs: &LineMap) -> bool {
+    if points.len() < DRIVEN_MIN_POINTS || crumbs.is_empty() {
+        return false;
+    }
+    let recent = (DRIVEN_RECENT_M / crumbs.spacing_m()).ceil() as usize + 1;
+    let near = points
+        .iter()
+        .filter(|p| {
+            let q = pose.transform_point([f64::from(p[0]), f64::from(p[1])]);
+            crumbs
+                .distance_to_recent(q, recent)
+                .is_some_and(|d| d <= DRIVEN_NEAR_M)
+        })
+        .count();
+    near as f64 >= DRIVEN_SHARE * points.len() as f64
 }
 
 /// Where a near blob that ends inside the near field (a corner ahead) leaves the

@@ -92,6 +92,13 @@ pub struct LineCue {
     /// `recovery.approach_max_m`: the near blob's line lies too far to confirm but
     /// within reach; the point to drive to, robot frame (x forward, y left), metres.
     pub approach: Option<[f64; 2]>,
+    /// e_k of a far blob that the far-field gate refused (the last near blob ended
+    /// inside the near field): a line seen beyond where the followed one ended. Not
+    /// followed; the forward search steers by it across a worn stretch.
+    pub beyond: Option<f64>,
+    /// The near line lies on the line already driven (the recent breadcrumbs): a
+    /// robot turned round at a worn stretch sees it.
+    pub on_driven_line: bool,
 }
 
 impl LineCue {
@@ -105,6 +112,8 @@ impl LineCue {
             exit: None,
             pursuit: None,
             approach: None,
+            beyond: None,
+            on_driven_line: false,
         }
     }
     pub fn visible(&self) -> bool {
@@ -126,6 +135,17 @@ pub struct Threat {
 const MAX_FORWARD_CURVATURE: f64 = 2.0;
 /// The forward search's largest turn toward a line in view, wheel fraction.
 const FORWARD_TURN_MAX: f64 = 0.15;
+/// A turn to a heading is done within this of it, radians (10 deg).
+const ALIGNED_RAD: f64 = 0.174_532_925_199_432_95;
+/// The forward search ends after this many times its nominal duration (P1 may slow
+/// or hold it).
+const FORWARD_TIME_FACTOR: f64 = 1.5;
+/// The stretch of breadcrumbs whose curvature a forward search after a corner's
+/// Stage 1 drives on, metres.
+const FORWARD_CURVATURE_OVER_M: f64 = 0.4;
+/// The forward search steers for a line beyond the worn stretch only within this of
+/// the followed arc's heading, radians (35 deg, the sweep's width).
+const FORWARD_ARC_RAD: f64 = 0.610_865_238_198_015_2;
 
 /// Where recovery stands.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -135,9 +155,22 @@ pub enum Phase {
     /// it is in view; `driven_m` from the commands (the odometry may stand still on a
     /// featureless floor).
     Forward {
+        /// The Stage 1 that follows a search without the line.
+        cycle: u32,
         driven_m: f64,
+        /// Driven since the line was last in view.
+        unseen_m: f64,
         curvature: f64,
         count: u32,
+        started: Stamp,
+    },
+    /// Turning back to where the line ran out, for a forward search (`heading`).
+    TurnToForward {
+        cycle: u32,
+        started: Stamp,
+        heading: f64,
+        /// The arc to drive: the line driven's last curvature.
+        curvature: f64,
     },
     Stage1 {
         cycle: u32,
@@ -214,9 +247,23 @@ pub struct DecisionLayer {
     corner_past_crumb: Option<Side>,
     /// Seconds of this Stage 1 spent sweeping (`sweep_deg`).
     swept_s: f64,
+    /// This recovery's forward search ended without the line: the course turns, by
+    /// an unknown side, within the worn stretch.
+    searched_forward: bool,
+    /// This recovery has driven back to a crumb (Stage 2).
+    returned_to_crumb: bool,
+    /// A line was seen beyond where the followed one ended (`LineCue::beyond`) since
+    /// the line went out of view: the line is worn there, not hidden (a visual loss
+    /// takes the whole line out of the image), and the forward search is worth it.
+    beyond_seen: bool,
+    /// At this recovery's loss declaration, the heading where the line ran out.
+    ran_out_heading: Option<f64>,
     /// The last tick that pursued the remembered line (`method = memory`): the corner
     /// manoeuvre and the grace window run from the later of this and the loss of view.
     pursued_at: Option<Stamp>,
+    /// The heading at `pursued_at`: where the remembered line ran out, the robot
+    /// faced the line's way there.
+    pursued_heading: Option<f64>,
     /// The last tick with the line in view or a remembered line ahead to steer by (the
     /// warn zone's hold without the line runs for the grace window from it).
     guided_at: Option<Stamp>,
@@ -259,7 +306,12 @@ impl DecisionLayer {
             corner_at_loss: None,
             corner_past_crumb: None,
             swept_s: 0.0,
+            searched_forward: false,
+            returned_to_crumb: false,
+            beyond_seen: false,
+            ran_out_heading: None,
             pursued_at: None,
+            pursued_heading: None,
             guided_at: None,
             start_heading: None,
             acquire_left: true,
@@ -281,6 +333,7 @@ impl DecisionLayer {
         self.map_lost = false;
         self.before_kidnap = None;
         self.heading_at_loss = None;
+        self.ran_out_heading = None;
         self.corner_at_loss = None;
         self.corner_past_crumb = None;
         self.corner_side = None;
@@ -338,12 +391,15 @@ impl DecisionLayer {
         &self.p
     }
 
-    /// True while the line is followed, slowed by P1 or not, but not pivoting:
-    /// breadcrumbs are dropped only then (with the near mask active). A robot that
-    /// slowed beside an obstacle for long stretches used to drop none, and Stage 2
-    /// then had no target.
+    /// True while the line is followed, slowed by P1 or not, but not pivoting and not
+    /// in the grace window: breadcrumbs are dropped only then (with the near mask
+    /// active). A robot that slowed beside an obstacle for long stretches used to drop
+    /// none, and Stage 2 then had no target; a line refused as it came back in the
+    /// grace window (facing back) dropped crumbs with the turned robot's heading.
     pub fn following(&self) -> bool {
-        matches!(self.phase, Phase::Following) && self.avoid.is_none_or(|a| a.pivot_since.is_none())
+        matches!(self.phase, Phase::Following)
+            && self.lost_since.is_none()
+            && self.avoid.is_none_or(|a| a.pivot_since.is_none())
     }
 
     /// When the current recovery began, if one is running.
@@ -375,8 +431,27 @@ impl DecisionLayer {
             };
         }
         self.start_heading.get_or_insert(cues.pose.theta);
+        // A line that comes back during the grace window (or the corner manoeuvre)
+        // facing back is not taken up: the reversal test holds for it as for a
+        // confirmation (a pivot at a worn stretch on a curve turned the robot onto the
+        // curve already driven, and P2 followed it back).
+        let refused;
+        let cues = if self.returns_reversed(cues) {
+            refused = Cues {
+                line: LineCue::lost(),
+                ..*cues
+            };
+            &refused
+        } else {
+            cues
+        };
         // The grace window's clock runs whatever else happens.
         self.track_loss(cues, events);
+        if self.phase == Phase::Following && self.lost_since.is_none() {
+            self.beyond_seen = false;
+        } else {
+            self.beyond_seen |= cues.line.beyond.is_some();
+        }
         if cues.line.visible() || cues.line.pursuit.is_some() {
             self.guided_at = Some(now);
         }
@@ -386,7 +461,8 @@ impl DecisionLayer {
         }
         match self.phase {
             Phase::Following => self.follow(cues, crumbs, events),
-            Phase::Forward { .. } => self.forward(cues, dt, crumbs, events),
+            Phase::Forward { .. } => self.forward(cues, dt, events),
+            Phase::TurnToForward { .. } => self.turn_to_forward(cues, events),
             Phase::Stage1 { .. } => self.stage1(cues, dt, crumbs, events),
             Phase::Stage2 { .. } => self.stage2(cues, crumbs, events),
             Phase::AlignCrumb { .. } => self.align(cues, events),
@@ -604,6 +680,7 @@ impl DecisionLayer {
         self.followed_since_kidnap |= near;
         self.last_follow = cmd;
         self.pursued_at = Some(cues.stamp);
+        self.pursued_heading = Some(cues.pose.theta);
         Plan {
             command: cmd,
             behaviour: match (visible, cues.line.source) {
@@ -724,53 +801,102 @@ impl DecisionLayer {
             pose: cues.pose,
         });
         self.recovery_start = Some(now);
+        self.searched_forward = false;
+        self.returned_to_crumb = false;
+        self.ran_out_heading = self.heading_where_line_ran_out();
         if self.p.recovery.push_pose_on_loss {
             crumbs.push(cues.pose);
         }
-        let r = &self.p.recovery;
         let off_a_stretch = self.heading_at_loss.is_some() && self.corner_at_loss.is_none();
-        if r.forward_search_m > 0.0 && off_a_stretch {
-            // The arc the robot was following, no tighter than MAX_FORWARD_CURVATURE;
-            // straight when the last command did not drive forward.
-            let c = self.last_follow;
-            let curvature = if 0.5 * (c.left + c.right) > 0.05 {
-                self.p
-                    .robot
-                    .curvature(&c)
-                    .clamp(-MAX_FORWARD_CURVATURE, MAX_FORWARD_CURVATURE)
-            } else {
-                0.0
-            };
-            self.forward_command = WheelCommand::STOP;
-            self.phase = Phase::Forward {
-                driven_m: 0.0,
-                curvature,
-                count: 0,
-            };
-            events.push(Event::ForwardStarted {
-                t_s: secs(now),
-                curvature,
-            });
-            return self.forward(cues, 0.0, crumbs, events);
+        if self.p.recovery.forward_search_m > 0.0 && off_a_stretch && self.beyond_seen {
+            return self.start_forward(0, None, cues, events);
         }
         self.start_stage1(0, now, events)
+    }
+
+    /// Starts the forward search along an arc of `curvature` (1/m; `None`: the last
+    /// followed command's); its Stage 1, if it ends without the line, is `cycle`.
+    fn start_forward(
+        &mut self,
+        cycle: u32,
+        curvature: Option<f64>,
+        cues: &Cues,
+        events: &mut Vec<Event>,
+    ) -> Plan {
+        let now = cues.stamp;
+        // The arc the robot was following, no tighter than MAX_FORWARD_CURVATURE;
+        // straight when the last command did not drive forward.
+        let c = self.last_follow;
+        let curvature = curvature
+            .unwrap_or_else(|| {
+                if 0.5 * (c.left + c.right) > 0.05 {
+                    self.p.robot.curvature(&c)
+                } else {
+                    0.0
+                }
+            })
+            .clamp(-MAX_FORWARD_CURVATURE, MAX_FORWARD_CURVATURE);
+        self.forward_command = WheelCommand::STOP;
+        self.phase = Phase::Forward {
+            cycle,
+            driven_m: 0.0,
+            unseen_m: 0.0,
+            curvature,
+            count: 0,
+            started: now,
+        };
+        events.push(Event::ForwardStarted {
+            t_s: secs(now),
+            curvature,
+        });
+        self.forward(cues, 0.0, events)
+    }
+
+    /// Where the line ran out, the heading it ran at: the robot's heading at the end
+    /// of the remembered line (`method = memory`, when pursued since the loss of view),
+    /// else at the loss of view.
+    fn heading_where_line_ran_out(&self) -> Option<f64> {
+        let memory = self.p.line_following.method == Follower::Memory;
+        match (self.lost_since, self.pursued_at, self.pursued_heading) {
+            (Some(lost), Some(at), Some(h)) if memory && at >= lost => Some(h),
+            _ => self.heading_at_loss,
+        }
+    }
+
+    /// Turning back to the heading where the line ran out, before a forward search
+    /// after a corner's Stage 1 found nothing.
+    fn turn_to_forward(&mut self, cues: &Cues, events: &mut Vec<Event>) -> Plan {
+        let Phase::TurnToForward {
+            cycle,
+            started,
+            heading,
+            curvature,
+        } = self.phase
+        else {
+            return unreachable_stop();
+        };
+        let (cmd, err) = turn_to(&self.p.recovery, &cues.pose, heading);
+        if err.abs() < ALIGNED_RAD || cues.stamp.secs_since(started) >= self.p.recovery.spin_max_s {
+            return self.start_forward(cycle, Some(curvature), cues, events);
+        }
+        Plan {
+            command: cmd,
+            behaviour: Behaviour::Forward,
+        }
     }
 
     /// The forward search: drive on, counting confirmations (against the heading the
     /// line was followed at, as Stage 1 does), for `forward_search_m`. Where a part of
     /// the line is in view (the near or the far mask, beyond the worn stretch) the robot
     /// steers for it (the P term of Eq. pid, bounded), slowed; else along the arc.
-    fn forward(
-        &mut self,
-        cues: &Cues,
-        dt: f64,
-        crumbs: &mut LineMap,
-        events: &mut Vec<Event>,
-    ) -> Plan {
+    fn forward(&mut self, cues: &Cues, dt: f64, events: &mut Vec<Event>) -> Plan {
         let Phase::Forward {
+            cycle,
             mut driven_m,
+            mut unseen_m,
             curvature,
             count,
+            started,
         } = self.phase
         else {
             return unreachable_stop();
@@ -778,26 +904,46 @@ impl DecisionLayer {
         let r = &self.p.recovery;
         let now = cues.stamp;
         let (v_last, _) = self.p.robot.twist(&self.forward_command);
-        driven_m += v_last.max(0.0) * dt;
+        let step = v_last.max(0.0) * dt;
+        driven_m += step;
+        // A line beyond the worn stretch is steered for only while the robot stays
+        // within `FORWARD_ARC_RAD` of the arc's heading: further round, it is another
+        // part of the course (the far arm of a notch).
+        let on_arc = self.ran_out_heading.is_none_or(|h| {
+            let along = h + curvature * driven_m;
+            hansel_core::pose::wrap_angle(cues.pose.theta - along).abs() <= FORWARD_ARC_RAD
+        });
+        let beyond = cues.line.beyond.filter(|_| on_arc);
+        let seen = cues.line.visible() || beyond.is_some();
+        unseen_m = if seen { 0.0 } else { unseen_m + step };
         let count = self.count_confirmation(count, cues);
         if count >= r.n_confirm {
             return self.reacquired(0, 0, now, events);
         }
-        if driven_m >= r.forward_search_m - 1e-9 {
-            // The search drove past where the line would have come back: it is the first
-            // cycle's failed attempt, and Stage 2 takes the robot back to the line
-            // driven (a spin out here finds nothing, and turned robots back).
+        let v = self.p.line_following.v_base * r.forward_speed_scale;
+        let nominal_s = r.forward_search_m / (v * self.p.robot.wheel_speed_mps).max(1e-3);
+        if driven_m >= r.forward_search_m - 1e-9
+            || unseen_m >= r.forward_unseen_m - 1e-9
+            || now.secs_since(started) >= FORWARD_TIME_FACTOR * nominal_s
+        {
+            // The line did not come back ahead: search here, where the worn stretch
+            // turned, any way but back along the line driven (a Stage 2 back to a
+            // crumb finds that line again, and the gap again).
             events.push(Event::ForwardEnded { t_s: secs(now) });
-            return self.after_failed_attempt(0, cues, crumbs, events);
+            self.searched_forward = true;
+            return self.start_stage1(cycle, now, events);
         }
         self.phase = Phase::Forward {
+            cycle,
             driven_m,
+            unseen_m,
             curvature,
             count,
+            started,
         };
         let lf = &self.p.line_following;
-        let v = lf.v_base * r.forward_speed_scale;
-        let command = match cues.line.error.filter(|_| cues.line.visible()) {
+        let in_view = cues.line.error.filter(|_| cues.line.visible());
+        let command = match in_view.or(beyond) {
             // Proportional only, and bounded: in recovery's relaxed masks the error
             // jumps between the near and the far mask, and a derivative kick on it
             // spun the robot.
@@ -857,11 +1003,18 @@ impl DecisionLayer {
     fn count_confirmation(&self, count: u32, cues: &Cues) -> u32 {
         let aligned = cues.line.confirming && !self.reversed(cues);
         let corner = cues.line.confirming_corner && self.faces_expected(cues);
-        if aligned || corner {
+        if (aligned || corner) && !self.back_on_driven_line(cues) {
             count + 1
         } else {
             0
         }
+    }
+
+    /// With `reject_reversed`, before any Stage 2 of this recovery: the line in view is
+    /// the line already driven (the course goes on ahead of it). After a Stage 2 the
+    /// robot is back on the line driven, and that is what it confirms.
+    fn back_on_driven_line(&self, cues: &Cues) -> bool {
+        self.p.recovery.reject_reversed && !self.returned_to_crumb && cues.line.on_driven_line
     }
 
     /// The robot faces within `reacquire_heading_limit_deg` of the heading the line is
@@ -881,24 +1034,52 @@ impl DecisionLayer {
             .map(|expected| hansel_core::pose::wrap_angle(cues.pose.theta - expected))
     }
 
+    /// The line is in view again (or remembered ahead: the memory takes in what is in
+    /// view) while following has lost it, with the robot turned past the reversal
+    /// test's limits from where the line ran out: the heading at the end of the
+    /// remembered line (`method = memory`, when pursued since the loss of view), else
+    /// the heading at the loss of view. While the memory is pursued the reference is
+    /// the last tick's heading, so only a line taken up after a turn is refused.
+    fn returns_reversed(&self, cues: &Cues) -> bool {
+        if self.lost_since.is_none() {
+            return false;
+        }
+        let guided = cues.line.visible() || cues.line.pursuit.is_some();
+        if self.phase != Phase::Following || self.acquiring() || !guided {
+            return false;
+        }
+        let reference = self.heading_where_line_ran_out();
+        cues.line.on_driven_line
+            || reference.is_some_and(|h| {
+                self.turned_past_limits(hansel_core::pose::wrap_angle(cues.pose.theta - h))
+            })
+    }
+
     /// True when `reject_reversed` is on and the robot does not face the way the line
     /// is expected to run: more than `reacquire_heading_limit_deg` from the heading the
     /// line was last followed at, except toward the side of a corner seen before the
     /// loss, where the outgoing segment may be up to `reversal_limit_deg` round.
     fn reversed(&self, cues: &Cues) -> bool {
+        self.deviation_from_expected(cues)
+            .is_some_and(|dev| self.turned_past_limits(dev))
+    }
+
+    /// The reversal test's limits on `dev`, the heading less the expected one.
+    fn turned_past_limits(&self, dev: f64) -> bool {
         let r = &self.p.recovery;
-        let Some(dev) = self
-            .deviation_from_expected(cues)
-            .filter(|_| r.reject_reversed)
-        else {
+        if !r.reject_reversed {
             return false;
-        };
+        }
         let straight = r.reacquire_heading_limit_deg.to_radians();
         let corner = r
             .reversal_limit_deg
             .max(r.reacquire_heading_limit_deg)
             .to_radians();
         let (left, right) = match self.corner_at_loss.or(self.corner_past_crumb) {
+            _ if self.searched_forward => {
+                let turned = r.forward_turn_limit_deg.to_radians();
+                (turned, turned)
+            }
             Some(Side::Left) => (corner, straight),
             Some(Side::Right) => (straight, corner),
             None => (straight, straight),
@@ -955,6 +1136,7 @@ impl DecisionLayer {
                 if cycle == 0
                     && r.sweep_deg > 0.0
                     && self.corner_at_loss.is_none()
+                    && !self.searched_forward
                     && self.swept_s < r.sweep_s - 1e-9 =>
             {
                 if dev > r.sweep_deg.to_radians() {
@@ -1047,11 +1229,37 @@ impl DecisionLayer {
                 behaviour: Behaviour::Failed,
             };
         }
+        // A corner's Stage 1 found nothing where the line ran out: it may have been the
+        // start of a worn stretch on a curve (its end looks like a corner's). Search
+        // forward from there, before driving back to the line already driven.
+        let forward_after_corner = self.p.recovery.forward_search_m > 0.0
+            && self.beyond_seen
+            && cycle == 0
+            && self.corner_at_loss.is_some()
+            && !self.searched_forward
+            && !self.returned_to_crumb;
+        if let Some(heading) = self.ran_out_heading.filter(|_| forward_after_corner) {
+            // The last command there was the corner manoeuvre's; the crumbs tell how the
+            // line itself curved.
+            let curvature = crumbs
+                .recent_curvature(FORWARD_CURVATURE_OVER_M)
+                .unwrap_or(0.0);
+            self.phase = Phase::TurnToForward {
+                cycle: attempts,
+                started: now,
+                heading,
+                curvature,
+            };
+            return self.turn_to_forward(cues, events);
+        }
         let target = crumbs
             .nearest_beyond(&cues.pose, self.p.recovery.crumb_min_distance_m)
             .filter(|_| !self.map_unusable());
         match target {
             Some((_, target)) => {
+                // Back on the line driven, the course's way is the crumb's again.
+                self.searched_forward = false;
+                self.returned_to_crumb = true;
                 events.push(Event::Stage2Started {
                     t_s: secs(now),
                     cycle,
@@ -1171,7 +1379,7 @@ impl DecisionLayer {
         let now = cues.stamp;
         let (cmd, err) = turn_to(&self.p.recovery, &cues.pose, heading);
         // Done when facing the crumb's heading, or after one spin budget of turning.
-        if err.abs() < 10f64.to_radians() || now.secs_since(started) >= self.p.recovery.spin_max_s {
+        if err.abs() < ALIGNED_RAD || now.secs_since(started) >= self.p.recovery.spin_max_s {
             return self.start_stage1(cycle + 1, now, events);
         }
         Plan {

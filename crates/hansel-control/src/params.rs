@@ -351,6 +351,17 @@ pub struct RecoveryParams {
     /// line already driven. 0 = off (the paper: Stage 1 at once).
     pub forward_search_m: f64,
     pub forward_speed_scale: f64,
+    /// The forward search ends after this far (metres) with nothing of the line in
+    /// view, near or far (the far field sees the floor 0.45-3 m ahead, and a line that
+    /// ran on within the search's reach would be in it): the course turned within the
+    /// worn stretch, and the spin is best made near where it did.
+    pub forward_unseen_m: f64,
+    /// With `reject_reversed`: after a forward search that ended without the line,
+    /// the spin there confirms facing within this of the heading the line was followed
+    /// at, either side (the course turned within the worn stretch, by a side not
+    /// seen). A 60 deg interior corner turns the course 120 deg; the line already
+    /// driven lies behind, near 180.
+    pub forward_turn_limit_deg: f64,
     /// The approach (hansel's, issue 16): in Stage 1, a line seen on the floor further
     /// than `confirm_max_line_offset_m` and at most this far (metres, from its floor
     /// fit) is driven to, its nearest point in view, by the view alone (no pose);
@@ -398,6 +409,8 @@ impl Default for RecoveryParams {
             acquire_spin_fraction: 0.4,
             forward_search_m: 0.0,
             forward_speed_scale: 0.5,
+            forward_turn_limit_deg: 120.0,
+            forward_unseen_m: 0.4,
             approach_max_m: 0.0,
         }
     }
@@ -722,6 +735,13 @@ impl ControlParams {
         )?;
         check("recovery.sweep_deg", r.sweep_deg, 0.0, 90.0)?;
         check("recovery.forward_search_m", r.forward_search_m, 0.0, 5.0)?;
+        check("recovery.forward_unseen_m", r.forward_unseen_m, 0.0, 5.0)?;
+        check(
+            "recovery.forward_turn_limit_deg",
+            r.forward_turn_limit_deg,
+            0.0,
+            180.0,
+        )?;
         check("recovery.approach_max_m", r.approach_max_m, 0.0, 5.0)?;
         check(
             "recovery.forward_speed_scale",

@@ -104,10 +104,91 @@ impl LineMap {
     pub fn clear(&mut self) {
         self.crumbs.clear();
     }
+
+    /// The curvature of the line driven over its last `over_m` (at least two crumbs):
+    /// the newest crumb's heading less the heading of the crumb that far back along
+    /// them, over the path between, 1/m (positive: turning left); `None` with fewer
+    /// crumbs or no length between.
+    pub fn recent_curvature(&self, over_m: f64) -> Option<f64> {
+        let newest = *self.crumbs.back()?;
+        let (mut path_m, mut prev) = (0.0, newest);
+        for c in self.crumbs.iter().rev().skip(1) {
+            path_m += prev.distance_to(c);
+            prev = *c;
+            if path_m >= over_m {
+                break;
+            }
+        }
+        (path_m > 0.0).then(|| hansel_core::pose::wrap_angle(newest.theta - prev.theta) / path_m)
+    }
+
+    /// The distance from `p` (the crumbs' frame) to the polyline through the newest
+    /// `recent` crumbs, metres; `None` with no crumb.
+    pub fn distance_to_recent(&self, p: [f64; 2], recent: usize) -> Option<f64> {
+        let n = self.crumbs.len();
+        let from = n.saturating_sub(recent.max(1));
+        let mut pts = self.crumbs.range(from..).map(|c| [c.x, c.y]);
+        let mut a = pts.next()?;
+        let mut best = (p[0] - a[0]).hypot(p[1] - a[1]);
+        for b in pts {
+            best = best.min(distance_to_segment(p, a, b));
+            a = b;
+        }
+        Some(best)
+    }
+}
+
+/// The distance from `p` to the segment `a`-`b`, metres.
+fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
 }
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn distance_to_the_recent_crumbs_is_to_their_polyline_only() {
+        let mut m = LineMap::new(0.1, 100).unwrap();
+        assert_eq!(m.distance_to_recent([0.0, 0.0], 5), None);
+        // Crumbs along y = 0 from x = 0 to 1, then up along x = 1.
+        for i in 0..=10 {
+            assert!(m.push(Pose2::new(0.1 * i as f64, 0.0, 0.0)));
+        }
+        for i in 1..=5 {
+            assert!(m.push(Pose2::new(1.0, 0.1 * i as f64, 0.0)));
+        }
+        let d = |p: [f64; 2], k: usize| m.distance_to_recent(p, k).unwrap();
+        // Between two crumbs, beside the segment joining them.
+        assert!((d([0.35, 0.04], 16) - 0.04).abs() < 1e-12);
+        assert!((d([1.03, 0.25], 16) - 0.03).abs() < 1e-12);
+        // The newest 6 crumbs are (1, 0)..(1, 0.5): the first leg is not among them.
+        assert!((d([0.35, 0.04], 6) - 0.65).abs() < 1e-12);
+        // Beyond the end, to the end crumb.
+        assert!((d([1.0, 0.8], 16) - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_recent_curvature_is_the_heading_change_over_the_path() {
+        let mut m = LineMap::new(0.1, 100).unwrap();
+        assert_eq!(m.recent_curvature(0.3), None);
+        // Crumbs on a circle of radius 0.5 m, turning left, 0.1 m of arc apart.
+        let r = 0.5;
+        for i in 0..10 {
+            let a = 0.1 * i as f64 / r;
+            assert!(m.push(Pose2::new(r * a.sin(), r * (1.0 - a.cos()), a)));
+        }
+        let k = m.recent_curvature(0.3).unwrap();
+        // The chords are 0.17 % shorter than the arc between them.
+        assert!((k - 1.0 / r).abs() < 5e-3, "{k}");
+        assert_eq!(LineMap::new(0.1, 4).unwrap().recent_curvature(0.3), None);
+    }
     use super::*;
 
     #[test]

@@ -45,6 +45,8 @@ fn line(e: f64) -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        beyond: None,
+        on_driven_line: false,
     }
 }
 
@@ -65,6 +67,8 @@ fn seen() -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        beyond: None,
+        on_driven_line: false,
     }
 }
 
@@ -79,6 +83,8 @@ fn candidate() -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        beyond: None,
+        on_driven_line: false,
     }
 }
 
@@ -92,6 +98,8 @@ fn far(e: f64) -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        beyond: None,
+        on_driven_line: false,
     }
 }
 
@@ -1542,21 +1550,45 @@ fn after_a_stage2_arrival_the_crumb_heading_is_the_direction_to_face() {
     assert!(!confirms_at(&mut s, 0.0));
 }
 
-/// `forward_search_m`: a loss off a followed stretch drives on along the last arc and
-/// confirms as Stage 1 does (Reacquired at stage 0); without the line it drives its
-/// distance, measured from its own commands, and Stage 2 takes the robot back.
+/// Nothing of the line in view but a far blob beyond where the followed line ended
+/// (`LineCue::beyond`, refused by the far-field gate): a worn stretch.
+fn beyond(e: f64) -> LineCue {
+    LineCue {
+        beyond: Some(e),
+        ..lost()
+    }
+}
+
+/// `forward_search_m`: a loss off a followed stretch where a line was seen beyond it
+/// drives on along the last arc and confirms as Stage 1 does (Reacquired at stage 0).
+/// The line beyond is steered for over the whole distance; with nothing in view the
+/// search ends after `forward_unseen_m`. Distances are measured from its own
+/// commands. Ended without the line, Stage 1 searches there at once (no sweep: it
+/// times out after T_spin exactly). A visual loss, with nothing seen beyond, spins at
+/// once as the paper's recovery does.
 #[test]
-fn the_forward_search_drives_on_then_hands_over_to_stage2() {
+fn the_forward_search_drives_on_then_searches_where_it_ended() {
     let mut p = profile("tuned");
     p.recovery.forward_search_m = 0.5;
+    p.recovery.forward_unseen_m = 0.3;
     let (v_base, scale) = (p.line_following.v_base, p.recovery.forward_speed_scale);
     let speed_mps = p.robot.wheel_speed_mps * v_base * scale;
     let g = ticks(p.recovery.grace_s);
     let n_confirm = p.recovery.n_confirm as usize;
-    for line_returns in [true, false] {
+    let spin_max = ticks(p.recovery.spin_max_s);
+    let mut s = crumbed(Script::new(p.clone()));
+    s.run(20, line(0.0));
+    let t = s.run_until(lost(), g + 1, |e| matches!(e, Event::LineLost { .. }));
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+    assert!(!t.has(|e| matches!(e, Event::ForwardStarted { .. })));
+    for (cue, returns, distance_m) in [
+        (lost(), true, 0.0),
+        (beyond(0.2), false, 0.5),
+        (lost(), false, 0.3),
+    ] {
         let mut s = crumbed(Script::new(p.clone()));
         s.run(20, line(0.0));
-        let t = s.run_until(lost(), g + 1, |e| matches!(e, Event::LineLost { .. }));
+        let t = s.run_until(beyond(0.0), g + 1, |e| matches!(e, Event::LineLost { .. }));
         assert!(t.has(
             |e| matches!(e, Event::ForwardStarted { curvature, .. } if curvature.abs() < 1e-9)
         ));
@@ -1568,7 +1600,7 @@ fn the_forward_search_drives_on_then_hands_over_to_stage2() {
             "{c:?}"
         );
         let lost_at = t.k;
-        if line_returns {
+        if returns {
             s.run(4, lost());
             let t = s.run_until(confirming(), n_confirm, |e| {
                 matches!(
@@ -1583,17 +1615,67 @@ fn the_forward_search_drives_on_then_hands_over_to_stage2() {
             assert_eq!(t.k, lost_at + 4 + n_confirm);
             continue;
         }
-        let max = (0.5 / (speed_mps * DT)).ceil() as usize + 2;
-        let t = s.run_until(lost(), max, |e| matches!(e, Event::ForwardEnded { .. }));
-        // 0.5 m at the forward speed, the first tick (no command yet) not counted.
-        let want = lost_at + (0.5 / (speed_mps * DT) - 1e-9).ceil() as usize;
+        let max = (distance_m / (speed_mps * DT)).ceil() as usize + 2;
+        let t = s.run_until(cue, max, |e| matches!(e, Event::ForwardEnded { .. }));
+        // The distance at the forward speed, the first tick (no command yet) not counted.
+        let want = lost_at + (distance_m / (speed_mps * DT) - 1e-9).ceil() as usize;
         assert_eq!(t.k, want);
-        assert!(t.has(|e| matches!(e, Event::Stage2Started { cycle: 0, .. })));
-        assert_eq!(t.behaviour(), Behaviour::Navigate);
-        assert!(s.log[lost_at..t.k]
-            .iter()
-            .all(|t| t.behaviour() == Behaviour::Forward));
+        assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+        assert!(!t.has(|e| matches!(e, Event::Stage2Started { .. })));
+        assert_eq!(t.behaviour(), Behaviour::Spin);
+        let driving = &s.log[lost_at..t.k];
+        assert!(driving.iter().all(|t| t.behaviour() == Behaviour::Forward));
+        if cue.beyond.is_some() {
+            // Toward the line beyond, right of centre: the left wheel leads.
+            let c = driving.last().unwrap().command();
+            assert!(c.left > c.right && c.right > 0.0, "{c:?}");
+        }
+        let t = s.run_until(lost(), spin_max + 1, |e| {
+            matches!(e, Event::Stage1Timeout { .. })
+        });
+        assert_eq!(t.k, want + spin_max);
     }
+}
+
+/// After a forward search that ended without the line, the course turned within the
+/// worn stretch by a side not seen: the spin there confirms facing up to
+/// `forward_turn_limit_deg` off the followed heading, either way, and refuses the
+/// line already driven, behind.
+#[test]
+fn after_the_forward_search_the_spin_confirms_a_turn_either_way_but_not_the_way_back() {
+    let mut p = profile("tuned");
+    p.recovery.forward_search_m = 0.3;
+    let limit = p.recovery.forward_turn_limit_deg.to_radians();
+    let straight = p.recovery.reacquire_heading_limit_deg.to_radians();
+    assert!(straight < 0.8 * limit);
+    let n = p.recovery.n_confirm as usize;
+    for (heading, confirms) in [
+        (0.9 * limit, true),
+        (-0.9 * limit, true),
+        (PI - 0.5 * (PI - limit), false),
+        (-PI + 0.5 * (PI - limit), false),
+    ] {
+        let mut s = crumbed(Script::new(p.clone()));
+        s.run(20, line(0.0));
+        let g = ticks(p.recovery.grace_s) + 1;
+        s.run_until(beyond(0.0), g, |e| matches!(e, Event::LineLost { .. }));
+        s.run_until(lost(), 200, |e| matches!(e, Event::ForwardEnded { .. }));
+        s.pose = Pose2::new(0.0, 0.0, heading);
+        let got = s
+            .run(n + 1, confirming())
+            .iter()
+            .any(|t| t.has(|e| matches!(e, Event::Reacquired { stage: 1, .. })));
+        assert_eq!(got, confirms, "heading {:.0} deg", heading.to_degrees());
+    }
+    // Without a forward search, the same turn off a straight is refused.
+    let mut s = Script::load("tuned");
+    s.follow_then_lose(0.0);
+    s.pose = Pose2::new(0.0, 0.0, 0.9 * limit);
+    let refused = s
+        .run(n + 1, confirming())
+        .iter()
+        .all(|t| !t.has(|e| matches!(e, Event::Reacquired { .. })));
+    assert!(refused);
 }
 
 // ---- issue 16: kidnap detection and the approach
@@ -1707,4 +1789,77 @@ fn a_second_kidnap_before_the_first_is_found_keeps_the_map_lost() {
     s.d.pose_unknown_in_map(0.0, stamp(s.next), &mut events);
     s.d.map_given_up();
     assert!(!s.d.map_unusable());
+}
+
+/// A line that comes back in the grace window with the robot turned past the reversal
+/// test's limits (a pivot onto the stretch already driven) is not taken up: the grace
+/// window runs on. Facing the way the line ran, it is followed again.
+#[test]
+fn a_line_returning_in_the_grace_window_facing_back_is_not_followed() {
+    let mut s = Script::load("tuned");
+    let straight = s.p().recovery.reacquire_heading_limit_deg.to_radians();
+    s.run(20, line(0.0));
+    let t = s.tick(lost());
+    assert!(t.has(|e| matches!(e, Event::GraceStarted { .. })), "{t:?}");
+    s.pose = Pose2::new(0.0, 0.0, PI - 0.2);
+    for t in s.run(3, line(0.0)) {
+        assert!(!t.has(|e| matches!(e, Event::GraceEnded { .. })), "{t:?}");
+        assert_ne!(t.behaviour(), Behaviour::Follow, "{t:?}");
+    }
+    s.pose = Pose2::new(0.0, 0.0, 0.5 * straight);
+    let t = s.tick(line(0.0));
+    assert!(t.has(|e| matches!(e, Event::GraceEnded { .. })), "{t:?}");
+    assert_eq!(t.behaviour(), Behaviour::Follow);
+    // The paper's profile has no reversal test: it follows whatever comes back.
+    let mut s = Script::load("paper");
+    s.run(20, line(0.0));
+    s.tick(lost());
+    s.pose = Pose2::new(0.0, 0.0, PI - 0.2);
+    assert_eq!(s.tick(line(0.0)).behaviour(), Behaviour::Follow);
+}
+
+/// `forward_search_m` at a loss that looked like a corner (the end of a line before a
+/// worn stretch on a curve looks like one): Stage 1 searches at the end first; when it
+/// finds nothing but a line beyond, the robot turns back to the heading where the line
+/// ran out and searches forward from there (its Stage 1 is the next cycle) before any
+/// Stage 2.
+#[test]
+fn after_a_corners_empty_stage1_the_forward_search_runs_from_where_the_line_ran_out() {
+    let mut p = profile("tuned");
+    p.recovery.forward_search_m = 0.3;
+    let spin_max = ticks(p.recovery.spin_max_s);
+    let mut s = crumbed(Script::new(p));
+    approach_corner(&mut s, Side::Left);
+    let t = s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+    assert!(!t.has(|e| matches!(e, Event::ForwardStarted { .. })));
+    // The corner's pivot turned the robot; Stage 1 sees a line beyond, no more.
+    s.pose = Pose2::new(0.0, 0.0, 1.2);
+    s.tick(beyond(0.3));
+    let t = s.run_until(lost(), spin_max + 1, |e| {
+        matches!(e, Event::Stage1Timeout { .. })
+    });
+    assert!(
+        !t.has(|e| matches!(e, Event::Stage2Started { .. })),
+        "{t:?}"
+    );
+    // Turning back to the heading the line ran at (0): to the right.
+    assert_eq!(t.behaviour(), Behaviour::Forward);
+    assert!(t.command().left > t.command().right, "{t:?}");
+    s.pose = Pose2::IDENTITY;
+    let t = s.run_until(lost(), 2, |e| matches!(e, Event::ForwardStarted { .. }));
+    assert_eq!(t.behaviour(), Behaviour::Forward);
+    let t = s.run_until(lost(), 200, |e| matches!(e, Event::ForwardEnded { .. }));
+    assert!(
+        t.has(|e| matches!(e, Event::Stage1Started { cycle: 1, .. })),
+        "{t:?}"
+    );
+    // That Stage 1 ends without the line too: now Stage 2 drives back.
+    let t = s.run_until(lost(), spin_max + 1, |e| {
+        matches!(e, Event::Stage1Timeout { .. })
+    });
+    assert!(
+        t.has(|e| matches!(e, Event::Stage2Started { cycle: 1, .. })),
+        "{t:?}"
+    );
 }
