@@ -256,6 +256,10 @@ pub struct DecisionLayer {
     /// the line went out of view: the line is worn there, not hidden (a visual loss
     /// takes the whole line out of the image), and the forward search is worth it.
     beyond_seen: bool,
+    /// `beyond_seen` at this recovery's loss declaration: seen while the line was out
+    /// of view, before any search (in a visual loss the line comes back during the
+    /// search and may then show beyond: that is no worn stretch).
+    beyond_at_loss: bool,
     /// At this recovery's loss declaration, the heading where the line ran out.
     ran_out_heading: Option<f64>,
     /// The last tick that pursued the remembered line (`method = memory`): the corner
@@ -309,6 +313,7 @@ impl DecisionLayer {
             searched_forward: false,
             returned_to_crumb: false,
             beyond_seen: false,
+            beyond_at_loss: false,
             ran_out_heading: None,
             pursued_at: None,
             pursued_heading: None,
@@ -804,11 +809,12 @@ impl DecisionLayer {
         self.searched_forward = false;
         self.returned_to_crumb = false;
         self.ran_out_heading = self.heading_where_line_ran_out();
+        self.beyond_at_loss = self.beyond_seen;
         if self.p.recovery.push_pose_on_loss {
             crumbs.push(cues.pose);
         }
         let off_a_stretch = self.heading_at_loss.is_some() && self.corner_at_loss.is_none();
-        if self.p.recovery.forward_search_m > 0.0 && off_a_stretch && self.beyond_seen {
+        if self.p.recovery.forward_search_m > 0.0 && off_a_stretch && self.beyond_at_loss {
             return self.start_forward(0, None, cues, events);
         }
         self.start_stage1(0, now, events)
@@ -1233,7 +1239,7 @@ impl DecisionLayer {
         // start of a worn stretch on a curve (its end looks like a corner's). Search
         // forward from there, before driving back to the line already driven.
         let forward_after_corner = self.p.recovery.forward_search_m > 0.0
-            && self.beyond_seen
+            && self.beyond_at_loss
             && cycle == 0
             && self.corner_at_loss.is_some()
             && !self.searched_forward

@@ -1819,23 +1819,31 @@ fn a_line_returning_in_the_grace_window_facing_back_is_not_followed() {
 }
 
 /// `forward_search_m` at a loss that looked like a corner (the end of a line before a
-/// worn stretch on a curve looks like one): Stage 1 searches at the end first; when it
-/// finds nothing but a line beyond, the robot turns back to the heading where the line
-/// ran out and searches forward from there (its Stage 1 is the next cycle) before any
-/// Stage 2.
+/// worn stretch on a curve looks like one) with a line seen beyond it before the loss:
+/// Stage 1 searches at the end first; when it finds nothing, the robot turns back to
+/// the heading where the line ran out and searches forward from there (its Stage 1 is
+/// the next cycle) before any Stage 2. In a visual loss (nothing beyond until the line
+/// returns in Stage 1), Stage 2 follows as in the paper's recovery.
 #[test]
 fn after_a_corners_empty_stage1_the_forward_search_runs_from_where_the_line_ran_out() {
     let mut p = profile("tuned");
     p.recovery.forward_search_m = 0.3;
     let spin_max = ticks(p.recovery.spin_max_s);
+    let mut s = crumbed(Script::new(p.clone()));
+    approach_corner(&mut s, Side::Left);
+    s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+    s.tick(beyond(0.3));
+    let t = s.run_until(lost(), spin_max + 1, |e| {
+        matches!(e, Event::Stage1Timeout { .. })
+    });
+    assert!(t.has(|e| matches!(e, Event::Stage2Started { .. })), "{t:?}");
     let mut s = crumbed(Script::new(p));
     approach_corner(&mut s, Side::Left);
-    let t = s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+    let t = s.run_until(beyond(0.3), 400, |e| matches!(e, Event::LineLost { .. }));
     assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
     assert!(!t.has(|e| matches!(e, Event::ForwardStarted { .. })));
-    // The corner's pivot turned the robot; Stage 1 sees a line beyond, no more.
+    // The corner's pivot turned the robot; Stage 1 ends without the line.
     s.pose = Pose2::new(0.0, 0.0, 1.2);
-    s.tick(beyond(0.3));
     let t = s.run_until(lost(), spin_max + 1, |e| {
         matches!(e, Event::Stage1Timeout { .. })
     });
