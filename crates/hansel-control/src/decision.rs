@@ -437,9 +437,10 @@ impl DecisionLayer {
         }
         self.start_heading.get_or_insert(cues.pose.theta);
         // A line that comes back during the grace window (or the corner manoeuvre)
-        // facing back is not taken up: the reversal test holds for it as for a
-        // confirmation (a pivot at a worn stretch on a curve turned the robot onto the
-        // curve already driven, and P2 followed it back).
+        // facing back, or lying on the line already driven, is not taken up: the
+        // reversal test holds for it as for a confirmation (a pivot at a worn stretch
+        // on a curve turned the robot onto the curve already driven, and P2 followed
+        // it back).
         let refused;
         let cues = if self.returns_reversed(cues) {
             refused = Cues {
@@ -1055,7 +1056,7 @@ impl DecisionLayer {
             return false;
         }
         let reference = self.heading_where_line_ran_out();
-        cues.line.on_driven_line
+        (self.p.recovery.reject_reversed && cues.line.on_driven_line)
             || reference.is_some_and(|h| {
                 self.turned_past_limits(hansel_core::pose::wrap_angle(cues.pose.theta - h))
             })
