@@ -51,6 +51,9 @@ const MIN_FORWARD: f64 = 0.05;
 const MAX_PATH_CURVATURE: f64 = 3.0;
 /// A blob within this many pixels of the image's side touches it.
 const EDGE_PX: u32 = 2;
+/// The stretch of a corner's incoming arm whose direction the corner-ahead
+/// confirmation tests, metres of forward distance from the nearest point seen.
+const INCOMING_SPAN_M: f64 = 0.10;
 
 /// What Analyze has for the cue builder this tick.
 #[derive(Clone, Copy)]
@@ -316,6 +319,7 @@ impl CueBuilder {
             confirming_corner: r.confirm_corner_ahead
                 && line.confirmation.confirmed()
                 && near.is_some_and(|b| self.corner_ahead(&b, line, seen)),
+            incoming_in_view: self.incoming_in_view(line),
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
             exit,
             pursuit: None,
@@ -365,6 +369,18 @@ impl CueBuilder {
             && bottom
             && seen.is_some()
             && nearest.is_some_and(|p| f64::from(p[1]).abs() <= max_offset)
+    }
+
+    /// The line's stretch nearest the robot (its first `INCOMING_SPAN_M`) runs along
+    /// the heading (`confirm_max_line_angle_deg`): at a corner ahead, the arm it comes
+    /// in by is in view.
+    fn incoming_in_view(&self, line: &LineObservation) -> bool {
+        let max_angle = self.p.recovery.confirm_max_line_angle_deg;
+        max_angle >= 90.0
+            || line
+                .near_line
+                .and_then(|n| n.points.nearest_stretch_angle_deg(INCOMING_SPAN_M))
+                .is_some_and(|a| a <= max_angle)
     }
 
     /// The confirmation's alignment conditions: the near blob's line runs along the

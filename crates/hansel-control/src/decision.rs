@@ -81,6 +81,9 @@ pub struct LineCue {
     /// ahead of a line that runs from under the robot (`confirm_corner_ahead`); it
     /// counts only facing the expected heading within `reacquire_heading_limit_deg`.
     pub confirming_corner: bool,
+    /// The near line's stretch nearest the robot runs along the heading
+    /// (`confirm_max_line_angle_deg`): at a corner ahead, the arm it comes in by.
+    pub incoming_in_view: bool,
     /// A near blob of at least `candidate_area_px` is in view.
     pub candidate: bool,
     /// The near blob ends inside the near field (a corner ahead) and the line leaves
@@ -108,6 +111,7 @@ impl LineCue {
             error: None,
             confirming: false,
             confirming_corner: false,
+            incoming_in_view: false,
             candidate: false,
             exit: None,
             pursuit: None,
@@ -1009,7 +1013,17 @@ impl DecisionLayer {
     /// Counts consecutive confirming frames; returns the new count.
     fn count_confirmation(&self, count: u32, cues: &Cues) -> u32 {
         let aligned = cues.line.confirming && !self.reversed(cues);
-        let corner = cues.line.confirming_corner && self.faces_expected(cues);
+        // A corner ahead confirms where the robot is known to stand on its incoming
+        // arm: that arm is in view along the heading, or Stage 2 has brought the robot
+        // back to a crumb on the line driven (beside a sharp corner the arm can run
+        // past the camera's nearest floor, with only the other arm in view). Where a
+        // worn stretch hid the corner, a forward search that drove on past it saw the
+        // outgoing arm cross its view obliquely from the bottom row to one side, took
+        // it for a corner ahead 80 deg off the line, and ground truth called that false
+        // (`gap`, 600 runs, seed 1, at b6c7839: 22 of the 27 false reacquisitions were
+        // 69-82 deg off, 0.2 m beside the line).
+        let on_incoming = cues.line.incoming_in_view || self.returned_to_crumb;
+        let corner = cues.line.confirming_corner && on_incoming && self.faces_expected(cues);
         if (aligned || corner) && !self.back_on_driven_line(cues) {
             count + 1
         } else {
@@ -1082,8 +1096,12 @@ impl DecisionLayer {
             .reversal_limit_deg
             .max(r.reacquire_heading_limit_deg)
             .to_radians();
+        // Driving on in the forward search (and in the search where it ended) the
+        // robot has left the line driven behind: the course may turn there by as much
+        // as a corner does, either way, hidden in the worn stretch.
+        let forward = self.searched_forward || matches!(self.phase, Phase::Forward { .. });
         let (left, right) = match self.corner_at_loss.or(self.corner_past_crumb) {
-            _ if self.searched_forward => {
+            _ if forward => {
                 let turned = r.forward_turn_limit_deg.to_radians();
                 (turned, turned)
             }

@@ -69,6 +69,67 @@ impl FloorPoints {
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
+
+    /// The angle between the heading and the line's stretch nearest the robot,
+    /// degrees in [0, 90]: the chain of points from the nearest one over `span_m` of
+    /// forward distance, one a row (where a row crosses two branches, the point
+    /// nearest the chain's last one: at a corner the incoming arm, not the other arm's
+    /// stub), and the principal axis of the chain. `None` with fewer than three rows
+    /// there. A line seen crossing the view obliquely has no stretch along the heading.
+    /// (A run cut by the image's side has its point half the line's width in from its
+    /// inner edge: a line nearly across the view, cut by the side on each row, reads
+    /// as running along the heading.)
+    pub fn nearest_stretch_angle_deg(&self, span_m: f64) -> Option<f64> {
+        // Points of one image row share their forward distance on a flat floor.
+        const SAME_ROW_M: f64 = 1e-4;
+        let pts = self.as_slice();
+        let first = *pts.first()?;
+        let x0 = f64::from(first[0]);
+        let mut last = [x0, f64::from(first[1])];
+        let mut row: Option<[f64; 2]> = None;
+        let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut add = |p: [f64; 2]| {
+            n += 1.0;
+            sx += p[0];
+            sy += p[1];
+            sxx += p[0] * p[0];
+            syy += p[1] * p[1];
+            sxy += p[0] * p[1];
+        };
+        add(last);
+        for p in &pts[1..] {
+            let p = [f64::from(p[0]), f64::from(p[1])];
+            if p[0] > x0 + span_m {
+                break;
+            }
+            if p[0] <= last[0] + SAME_ROW_M {
+                continue; // the nearest row's other branch
+            }
+            match row {
+                Some(r) if (p[0] - r[0]).abs() <= SAME_ROW_M => {
+                    if (p[1] - last[1]).abs() < (r[1] - last[1]).abs() {
+                        row = Some(p);
+                    }
+                }
+                Some(r) => {
+                    add(r);
+                    last = r;
+                    row = Some(p);
+                }
+                None => row = Some(p),
+            }
+        }
+        if let Some(r) = row {
+            add(r);
+        }
+        if n < 3.0 {
+            return None;
+        }
+        let (sxx, syy, sxy) = (sxx - sx * sx / n, syy - sy * sy / n, sxy - sx * sy / n);
+        // The principal axis's angle from the forward axis.
+        let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        Some(theta.abs().to_degrees())
+    }
 }
 
 /// What the tracker measured of the near blob's line on the floor.
@@ -244,6 +305,62 @@ pub fn fit_floor_line(
 
 #[cfg(test)]
 mod tests {
+
+    /// Points of a straight line through `(x, y0)` at `angle_deg` to the heading, one
+    /// a forward distance from 0.24 m on (rows 2 mm apart, as at the image's bottom).
+    fn straight(y0: f64, angle_deg: f64, rows: usize) -> Vec<[f64; 2]> {
+        let t = angle_deg.to_radians().tan();
+        (0..rows)
+            .map(|i| {
+                let x = 0.24 + 0.002 * i as f64;
+                [x, y0 + t * (x - 0.24)]
+            })
+            .collect()
+    }
+
+    fn floor_points(pts: &[[f64; 2]]) -> FloorPoints {
+        let mut f = FloorPoints::default();
+        for &p in pts {
+            assert!(f.push(p));
+        }
+        f
+    }
+
+    #[test]
+    fn the_nearest_stretch_angle_is_the_lines_angle_to_the_heading() {
+        for a in [0.0, 20.0, -35.0, 60.0, 80.0] {
+            let f = floor_points(&straight(0.02, a, 40));
+            let got = f.nearest_stretch_angle_deg(0.10).unwrap();
+            assert!((got - f64::abs(a)).abs() < 0.5, "{a}: {got}");
+        }
+        assert_eq!(
+            floor_points(&straight(0.0, 0.0, 2)).nearest_stretch_angle_deg(0.1),
+            None
+        );
+    }
+
+    #[test]
+    fn where_rows_cross_two_branches_the_stretch_follows_the_nearest_point() {
+        // An arm along the heading 0.1 m to the right and, on the same rows, the
+        // other arm's stub crossing at 75 deg: rows nearest first, the arm first.
+        let arm = straight(-0.1, 5.0, 30);
+        let stub = straight(0.05, -75.0, 30);
+        // Each row's two points, `first` before `second`.
+        let rows = |first: &[[f64; 2]], second: &[[f64; 2]]| {
+            let pts: Vec<[f64; 2]> = first
+                .iter()
+                .zip(second)
+                .flat_map(|(a, b)| [*a, *b])
+                .collect();
+            floor_points(&pts).nearest_stretch_angle_deg(0.03).unwrap()
+        };
+        let got = rows(&arm, &stub);
+        assert!((got - 5.0).abs() < 1.0, "{got}");
+        // Starting on the stub, the chain follows the stub.
+        let got = rows(&stub, &arm);
+        assert!(got > 70.0, "{got}");
+    }
+
     use super::*;
 
     fn mount() -> CameraMount {

@@ -102,3 +102,30 @@ fn across_a_straight_or_along_one_the_corner_cue_stays_off() {
         assert!(c.confirming && !c.confirming_corner, "{d} m: {c:?}");
     }
 }
+
+#[test]
+fn the_incoming_arm_is_in_view_at_a_corner_ahead_and_not_where_a_line_crosses_obliquely() {
+    for d in [0.3, 0.35, 0.4] {
+        let c = cue_at(Pose2::new(2.0 - d, 0.0, 0.0), true);
+        assert!(c.incoming_in_view, "{d} m: {c:?}");
+    }
+    // 0.2 m outside the second segment's middle, facing it 80 deg off its direction
+    // (120 deg): as a forward search that drove on past a corner hidden in a worn
+    // stretch sees the outgoing arm: the corner cue passes it (the blob runs from the
+    // bottom row out by one side), the incoming test does not.
+    let (mid, dir) = ([1.5, 0.866], 120.0_f64.to_radians());
+    let out = dir - std::f64::consts::FRAC_PI_2;
+    for (offset, angle) in [(0.2, 80.0), (0.2, 70.0)] {
+        let pose = Pose2::new(
+            mid[0] + offset * out.cos(),
+            mid[1] + offset * out.sin(),
+            dir + f64::to_radians(angle),
+        );
+        let c = cue_at(pose, true);
+        assert_eq!(c.source, LineSource::Near, "{offset} {angle}: {c:?}");
+        assert!(
+            c.confirming_corner && !c.incoming_in_view,
+            "{offset} {angle}: {c:?}"
+        );
+    }
+}

@@ -41,6 +41,7 @@ fn line(e: f64) -> LineCue {
         error: Some(e),
         confirming: true,
         confirming_corner: false,
+        incoming_in_view: false,
         candidate: true,
         exit: None,
         pursuit: None,
@@ -63,6 +64,7 @@ fn seen() -> LineCue {
         error: Some(0.1),
         confirming: false,
         confirming_corner: false,
+        incoming_in_view: false,
         candidate: false,
         exit: None,
         pursuit: None,
@@ -79,6 +81,7 @@ fn candidate() -> LineCue {
         error: Some(0.1),
         confirming: false,
         confirming_corner: false,
+        incoming_in_view: false,
         candidate: true,
         exit: None,
         pursuit: None,
@@ -94,6 +97,7 @@ fn far(e: f64) -> LineCue {
         error: Some(e),
         confirming: false,
         confirming_corner: false,
+        incoming_in_view: false,
         candidate: false,
         exit: None,
         pursuit: None,
@@ -1466,6 +1470,7 @@ fn corner_ahead() -> LineCue {
     LineCue {
         confirming: false,
         confirming_corner: true,
+        incoming_in_view: true,
         ..corner(0.0, Side::Left)
     }
 }
@@ -1676,6 +1681,72 @@ fn after_the_forward_search_the_spin_confirms_a_turn_either_way_but_not_the_way_
         .iter()
         .all(|t| !t.has(|e| matches!(e, Event::Reacquired { .. })));
     assert!(refused);
+}
+
+/// In the forward search itself the robot has driven on past where the line ran out:
+/// it confirms a line turned either way up to `forward_turn_limit_deg`, as the
+/// search's Stage 1 does (a hidden sharp corner's outgoing arm, steered onto). A
+/// corner ahead counts only with its incoming arm in view: driven on past a hidden
+/// corner, the outgoing arm crosses the view from the bottom row to one side.
+#[test]
+fn the_forward_search_confirms_a_turn_either_way_and_a_corner_only_with_its_incoming_arm() {
+    let p = profile("tuned");
+    let limit = p.recovery.forward_turn_limit_deg.to_radians();
+    let straight = p.recovery.reacquire_heading_limit_deg.to_radians();
+    assert!(straight < 0.8 * limit);
+    let n = p.recovery.n_confirm as usize;
+    let no_arm = LineCue {
+        incoming_in_view: false,
+        ..corner_ahead()
+    };
+    for (heading, cue, confirms) in [
+        (0.9 * limit, confirming(), true),
+        (-0.9 * limit, confirming(), true),
+        (PI, confirming(), false),
+        (0.0, corner_ahead(), true),
+        (0.0, no_arm, false),
+    ] {
+        let mut s = crumbed(Script::new(p.clone()));
+        s.run(20, line(0.0));
+        let g = ticks(p.recovery.grace_s) + 1;
+        let t = s.run_until(beyond(0.0), g, |e| matches!(e, Event::LineLost { .. }));
+        assert!(t.has(|e| matches!(e, Event::ForwardStarted { .. })));
+        s.pose = Pose2::new(0.0, 0.0, heading);
+        let log = s.run(n + 1, cue);
+        let got = log
+            .iter()
+            .any(|t| t.has(|e| matches!(e, Event::Reacquired { stage: 0, .. })));
+        assert_eq!(
+            got,
+            confirms,
+            "heading {:.0} deg, {cue:?}",
+            heading.to_degrees()
+        );
+        assert!(log
+            .iter()
+            .all(|t| !t.has(|e| matches!(e, Event::ForwardEnded { .. }))));
+    }
+}
+
+#[test]
+fn after_a_stage2_arrival_a_corner_ahead_confirms_without_its_incoming_arm_in_view() {
+    // Beside a sharp corner the incoming arm can run past the camera's nearest floor,
+    // the other arm alone in view; at a crumb the robot stands on the line driven.
+    let no_arm = LineCue {
+        incoming_in_view: false,
+        ..corner_ahead()
+    };
+    let mut s = Script::load("tuned");
+    let crumb = Pose2::new(-0.3, 0.0, 0.0);
+    s.map.push(crumb);
+    s.follow_then_lose(0.0);
+    assert!(!reacquires_with(&mut s, 0.0, no_arm));
+    s.run_until(lost(), 400, |e| matches!(e, Event::Stage2Started { .. }));
+    s.pose = crumb;
+    s.run_until(lost(), 400, |e| {
+        matches!(e, Event::Stage1Started { cycle: 1, .. })
+    });
+    assert!(reacquires_with(&mut s, 0.0, no_arm));
 }
 
 // ---- issue 16: kidnap detection and the approach
