@@ -55,6 +55,12 @@ const EDGE_PX: u32 = 2;
 /// confirmation tests, metres of forward distance from the nearest point seen.
 const INCOMING_SPAN_M: f64 = 0.10;
 
+/// The near blob reaches the image's bottom row: the painted line runs on toward
+/// the robot, under the nearest floor the camera sees.
+fn reaches_bottom(b: &BlobStats, height: u32) -> bool {
+    b.bbox.y + b.bbox.height + EDGE_PX >= height
+}
+
 /// What Analyze has for the cue builder this tick.
 #[derive(Clone, Copy)]
 pub struct Analyzed<'a> {
@@ -320,6 +326,7 @@ impl CueBuilder {
                 && line.confirmation.confirmed()
                 && near.is_some_and(|b| self.corner_ahead(&b, line, seen)),
             incoming_in_view: self.incoming_in_view(line),
+            ends_in_view: near.is_some() && !self.near_continued,
             candidate: line.near.is_some_and(|b| b.area_px >= r.candidate_area_px),
             exit,
             pursuit: None,
@@ -329,18 +336,36 @@ impl CueBuilder {
         }
     }
 
-    /// Where to drive to reach a line too far away to confirm (`approach_max_m`): the
-    /// foot of the perpendicular from the axle to the near blob's floor fit, or, where
-    /// that lies behind the nearest floor the camera sees, the line's point there.
+    /// Where to drive to reach a line too far away to confirm (`approach_max_m`), or
+    /// one whose painted stretch begins ahead of the nearest floor the camera sees:
+    /// the foot of the perpendicular from the axle to the near blob's floor fit, or,
+    /// where that lies behind the painted stretch's nearest point in view (or behind
+    /// the nearest floor seen), the line's point there.
     fn approach(&self, line: &LineObservation) -> Option<[f64; 2]> {
         let r = &self.p.recovery;
-        let floor = line.near_line.and_then(|n| n.floor)?;
+        let near_line = line.near_line?;
+        let floor = near_line.floor?;
         let d = floor.distance_from_robot_m();
-        if r.approach_max_m <= 0.0 || d <= r.confirm_max_line_offset_m || d > r.approach_max_m {
+        let after_forward = if r.approach_after_forward {
+            r.forward_search_m
+        } else {
+            0.0
+        };
+        let reach = r.approach_max_m.max(after_forward);
+        let confirmable = d <= r.confirm_max_line_offset_m
+            && line.near.is_some_and(|b| reaches_bottom(&b, self.height));
+        if reach <= 0.0 || confirmable || d > reach {
             return None;
         }
+        let painted_from = near_line
+            .points
+            .as_slice()
+            .first()
+            .map_or(self.nearest_floor_m, |p| f64::from(p[0]));
         let (a, s) = (floor.lateral_m, floor.slope);
-        let x = (-a * s / (1.0 + s * s)).max(self.nearest_floor_m);
+        let x = (-a * s / (1.0 + s * s))
+            .max(self.nearest_floor_m)
+            .max(painted_from);
         Some([x, floor.lateral_at(x)])
     }
 
@@ -360,7 +385,7 @@ impl CueBuilder {
     /// far field is judged by the alignment test.
     /// `seen` is this frame's exit side of `b`, `self.near_continued` its continuation.
     fn corner_ahead(&self, b: &BlobStats, line: &LineObservation, seen: Option<Side>) -> bool {
-        let bottom = b.bbox.y + b.bbox.height + EDGE_PX >= self.height;
+        let bottom = reaches_bottom(b, self.height);
         let nearest = line
             .near_line
             .and_then(|n| n.points.as_slice().first().copied());
@@ -399,8 +424,12 @@ impl CueBuilder {
             return false;
         };
         let angle_ok = max_angle >= 90.0 || angle_deg.is_some_and(|a| a <= max_angle);
-        let offset_ok =
-            max_offset >= 10.0 || floor.is_some_and(|l| l.distance_from_robot_m() <= max_offset);
+        // The painted line must also run to the nearest floor in view: its fit passes
+        // near the robot, but a stretch that begins ahead (beyond a worn one) can lie
+        // 0.3 m and more from it.
+        let offset_ok = max_offset >= 10.0
+            || (floor.is_some_and(|l| l.distance_from_robot_m() <= max_offset)
+                && line.near.is_some_and(|b| reaches_bottom(&b, self.height)));
         angle_ok && offset_ok
     }
 

@@ -84,6 +84,9 @@ pub struct LineCue {
     /// The near line's stretch nearest the robot runs along the heading
     /// (`confirm_max_line_angle_deg`): at a corner ahead, the arm it comes in by.
     pub incoming_in_view: bool,
+    /// The near blob ends inside the near field (it does not reach the far field's
+    /// border): the line ends ahead, at a corner or a worn stretch.
+    pub ends_in_view: bool,
     /// A near blob of at least `candidate_area_px` is in view.
     pub candidate: bool,
     /// The near blob ends inside the near field (a corner ahead) and the line leaves
@@ -112,6 +115,7 @@ impl LineCue {
             confirming: false,
             confirming_corner: false,
             incoming_in_view: false,
+            ends_in_view: false,
             candidate: false,
             exit: None,
             pursuit: None,
@@ -244,6 +248,11 @@ pub struct DecisionLayer {
     before_kidnap: Option<(f64, Option<Side>)>,
     /// The side of the corner the last near blob showed (its `exit`), if any.
     corner_side: Option<Side>,
+    /// The last near blob ended inside the near field (`LineCue::ends_in_view`).
+    line_ends: bool,
+    /// `line_ends` when the line went out of view: the line ran out in view, as at a
+    /// worn stretch, not all at once (a visual loss takes the whole line out).
+    ended_at_loss: bool,
     /// `corner_side` when the line went out of view: the side the course turns to.
     corner_at_loss: Option<Side>,
     /// `corner_at_loss` once Stage 2 has arrived at a crumb before it: the reversal
@@ -251,6 +260,9 @@ pub struct DecisionLayer {
     corner_past_crumb: Option<Side>,
     /// Seconds of this Stage 1 spent sweeping (`sweep_deg`).
     swept_s: f64,
+    /// Seconds of this Stage 1 spent approaching after a forward search
+    /// (`approach_after_forward`).
+    approached_s: f64,
     /// This recovery's forward search ended without the line: the course turns, by
     /// an unknown side, within the worn stretch.
     searched_forward: bool,
@@ -311,9 +323,12 @@ impl DecisionLayer {
             map_lost: false,
             before_kidnap: None,
             corner_side: None,
+            line_ends: false,
+            ended_at_loss: false,
             corner_at_loss: None,
             corner_past_crumb: None,
             swept_s: 0.0,
+            approached_s: 0.0,
             searched_forward: false,
             returned_to_crumb: false,
             beyond_seen: false,
@@ -346,6 +361,8 @@ impl DecisionLayer {
         self.corner_at_loss = None;
         self.corner_past_crumb = None;
         self.corner_side = None;
+        self.line_ends = false;
+        self.ended_at_loss = false;
         self.followed_since_kidnap = false;
         if let Phase::Stage2 { cycle, .. } | Phase::AlignCrumb { cycle, .. } = self.phase {
             self.start_stage1(cycle, now, events);
@@ -494,6 +511,7 @@ impl DecisionLayer {
                 self.heading_at_loss =
                     (self.followed_once && self.followed_since_kidnap).then_some(cues.pose.theta);
                 self.corner_at_loss = self.corner_side;
+                self.ended_at_loss = self.line_ends;
                 self.corner_past_crumb = None;
                 events.push(Event::GraceStarted {
                     t_s: secs(cues.stamp),
@@ -642,6 +660,7 @@ impl DecisionLayer {
         let lf = &self.p.line_following;
         if !far {
             self.corner_side = cues.line.exit;
+            self.line_ends = cues.line.ends_in_view;
         }
         let mut scale = if far { lf.far_speed_scale } else { 1.0 };
         if cues.line.exit.is_some() {
@@ -670,6 +689,7 @@ impl DecisionLayer {
         let near = cues.line.source == LineSource::Near;
         if near {
             self.corner_side = cues.line.exit;
+            self.line_ends = cues.line.ends_in_view;
         }
         let mut scale = if cues.line.source == LineSource::Far {
             lf.far_speed_scale
@@ -932,10 +952,9 @@ impl DecisionLayer {
             return self.reacquired(0, 0, now, events);
         }
         let v = self.p.line_following.v_base * r.forward_speed_scale;
-        let nominal_s = r.forward_search_m / (v * self.p.robot.wheel_speed_mps).max(1e-3);
         if driven_m >= r.forward_search_m - 1e-9
             || unseen_m >= r.forward_unseen_m - 1e-9
-            || now.secs_since(started) >= FORWARD_TIME_FACTOR * nominal_s
+            || now.secs_since(started) >= self.forward_time_s()
         {
             // The line did not come back ahead: search here, where the worn stretch
             // turned, any way but back along the line driven (a Stage 2 back to a
@@ -975,6 +994,14 @@ impl DecisionLayer {
         }
     }
 
+    /// The longest a forward search runs: `FORWARD_TIME_FACTOR` times its nominal
+    /// duration (`forward_search_m` at the forward speed), seconds.
+    fn forward_time_s(&self) -> f64 {
+        let r = &self.p.recovery;
+        let v = self.p.line_following.v_base * r.forward_speed_scale;
+        FORWARD_TIME_FACTOR * r.forward_search_m / (v * self.p.robot.wheel_speed_mps).max(1e-3)
+    }
+
     fn spin_clockwise(&self) -> bool {
         match self.p.recovery.spin_direction {
             SpinDirection::LastSeen => match self.corner_at_loss {
@@ -988,6 +1015,7 @@ impl DecisionLayer {
     fn start_stage1(&mut self, cycle: u32, now: Stamp, events: &mut Vec<Event>) -> Plan {
         let clockwise = self.spin_clockwise();
         self.swept_s = 0.0;
+        self.approached_s = 0.0;
         self.phase = Phase::Stage1 {
             cycle,
             spun_s: 0.0,
@@ -1180,25 +1208,47 @@ impl DecisionLayer {
                 *spun_s += dt;
             }
         };
-        // The approach (`approach_max_m`), toward a line that faces the expected way.
-        let approaching = r.approach_max_m > 0.0 && !self.reversed(cues);
-        let approach = cues.line.approach.filter(|_| approaching);
+        // The approach (`approach_max_m`; `approach_after_forward` in the Stage 1 after
+        // a forward search), toward a line that faces the expected way. Its time counts
+        // against T_spin, so an approach cannot run on; after a forward search it has a
+        // T_spin of its own (the line may lie off to the side, up to `forward_search_m`
+        // away, and a spin that found it has used its time).
+        let after_forward = r.approach_after_forward && self.searched_forward;
+        let approach_time_left = !after_forward || self.approached_s < r.spin_max_s - 1e-9;
+        let approaching =
+            (r.approach_max_m > 0.0 || after_forward) && approach_time_left && !self.reversed(cues);
+        let reach = if after_forward {
+            r.approach_max_m.max(r.forward_search_m)
+        } else {
+            r.approach_max_m
+        };
+        let approach = cues
+            .line
+            .approach
+            .filter(|p| approaching && p[0].hypot(p[1]) <= reach);
         let far_approach = cues
             .line
             .error
-            .filter(|_| approaching && cues.line.source == LineSource::Far);
+            .filter(|_| approaching && cues.line.source == LineSource::Far)
+            .or(cues.line.beyond.filter(|_| approaching && after_forward));
+        let mut approach_clock = |spun_s: &mut f64| {
+            if after_forward {
+                self.approached_s += dt;
+            } else {
+                *spun_s += dt;
+            }
+        };
         let (command, behaviour) = if count > 0 && r.hold_on_candidate {
             (WheelCommand::STOP, Behaviour::Confirming)
         } else if let Some([x, y]) = approach {
-            // Toward the line's nearest point in view, steered by the view alone; the
-            // time counts against T_spin, so an approach cannot run on.
-            spun_s += dt;
+            // Toward the line's nearest point in view, steered by the view alone.
+            approach_clock(&mut spun_s);
             let (cmd, _) = drive_to(r, &Pose2::IDENTITY, &Pose2::new(x, y, 0.0));
             (cmd, Behaviour::Approach)
         } else if let Some(e) = far_approach {
             // Only the far field shows it: steer on it as P2 does on the far mask,
             // until the near field holds it.
-            spun_s += dt;
+            approach_clock(&mut spun_s);
             let lf = &self.p.line_following;
             let cmd = pd_command(lf, e, self.e_prev, lf.far_speed_scale);
             self.e_prev = e;
@@ -1256,21 +1306,29 @@ impl DecisionLayer {
         }
         // A corner's Stage 1 found nothing where the line ran out: it may have been the
         // start of a worn stretch on a curve (its end looks like a corner's). Search
-        // forward from there, before driving back to the line already driven.
-        let forward_after_corner = self.p.recovery.forward_search_m > 0.0
-            && self.beyond_at_loss
+        // forward from there, before driving back to the line already driven. So too
+        // off a stretch where the line ran out in view with nothing seen beyond (a
+        // worn stretch that hides a corner: its continuation lies off to the side).
+        let worn = match self.corner_at_loss {
+            Some(_) => self.beyond_at_loss,
+            None => self.ended_at_loss,
+        };
+        let forward_after_empty = self.p.recovery.forward_search_m > 0.0
+            && worn
             && cycle == 0
-            && self.corner_at_loss.is_some()
             && !self.searched_forward
             && !self.returned_to_crumb;
-        if let Some(heading) = self.ran_out_heading.filter(|_| forward_after_corner) {
+        if let Some(heading) = self.ran_out_heading.filter(|_| forward_after_empty) {
             // The last command there was the corner manoeuvre's; the crumbs tell how the
-            // line itself curved.
+            // line itself curved. The search and its Stage 1 stay in this cycle: they
+            // search on where the line ran out and are not the paper's return to a
+            // crumb (spending a cycle on them left one Stage 2 where two had recovered:
+            // `gap`, seed 1001, 81 of 89 against 85).
             let curvature = crumbs
                 .recent_curvature(FORWARD_CURVATURE_OVER_M)
                 .unwrap_or(0.0);
             self.phase = Phase::TurnToForward {
-                cycle: attempts,
+                cycle,
                 started: now,
                 heading,
                 curvature,
@@ -1432,6 +1490,8 @@ impl DecisionLayer {
             self.post_relax_until = Some(now.add_secs(self.p.recovery.post_relax_s));
             self.e_prev = cues.line.error.unwrap_or(0.0);
             self.corner_side = None;
+            self.line_ends = false;
+            self.ended_at_loss = false;
             self.corner_at_loss = None;
             self.corner_past_crumb = None;
             // This tick already follows.

@@ -368,6 +368,11 @@ pub struct RecoveryParams {
     /// then the spin resumes beside it and confirms it. 0 = off: a spin in place never
     /// confirms a line it stands too far from.
     pub approach_max_m: f64,
+    /// In the Stage 1 that follows a forward search (the robot beyond a worn stretch,
+    /// off the line), the approach also runs, up to `forward_search_m`: past a corner
+    /// hidden in the stretch the line's continuation is in view, off to the side, but
+    /// too far to confirm. Off: that Stage 1 confirms only what it stands beside.
+    pub approach_after_forward: bool,
 }
 
 impl Default for RecoveryParams {
@@ -412,6 +417,7 @@ impl Default for RecoveryParams {
             forward_turn_limit_deg: 120.0,
             forward_unseen_m: 0.4,
             approach_max_m: 0.0,
+            approach_after_forward: false,
         }
     }
 }

@@ -20,12 +20,6 @@ line_rgb = [230, 200, 30]
 points = [[0.0, 0.0], [2.0, 0.0], [1.0, 1.732]]
 "#;
 
-fn params(corner: bool) -> ControlParams {
-    let mut p = ControlParams::load("tuned").expect("the tuned profile");
-    p.recovery.confirm_corner_ahead = corner;
-    p.for_camera(&Intrinsics::paper())
-}
-
 /// Frames of the course standing at `pose`.
 fn sim_at(pose: Pose2) -> Simulation {
     let course = Course::from_toml("corner.toml", COURSE).unwrap();
@@ -39,8 +33,15 @@ fn sim_at(pose: Pose2) -> Simulation {
 /// frames following on the first segment 1 m before the corner (the floor model warms
 /// and h* is learned there).
 fn cue_at(pose: Pose2, corner: bool) -> hansel_control::LineCue {
+    let mut p = ControlParams::load("tuned").expect("the tuned profile");
+    p.recovery.confirm_corner_ahead = corner;
+    cue_with(pose, &p)
+}
+
+/// `cue_at` with the profile `p`.
+fn cue_with(pose: Pose2, p: &ControlParams) -> hansel_control::LineCue {
     let (k, mount) = (Intrinsics::paper(), CameraMount::protocol());
-    let p = params(corner);
+    let p = p.clone().for_camera(&k);
     let mut per = Perception::new(p.perception.clone(), &k, &mount).unwrap();
     let mut cues = CueBuilder::new(&k, &mount, &p);
     let mut report = ObstacleReport::new();
@@ -128,4 +129,23 @@ fn the_incoming_arm_is_in_view_at_a_corner_ahead_and_not_where_a_line_crosses_ob
             "{offset} {angle}: {c:?}"
         );
     }
+}
+
+#[test]
+fn a_line_whose_painted_stretch_begins_ahead_is_approached_not_confirmed() {
+    // On the first segment's extension beyond the corner at (2, 0), facing back along
+    // it: the paint begins at the corner, ahead of the nearest floor the camera sees
+    // (as beyond a worn stretch). Its fit passes under the robot; the paint does not.
+    let mut p = ControlParams::load("tuned").unwrap();
+    p.recovery.approach_max_m = 1.0;
+    for d in [0.35, 0.45] {
+        let c = cue_with(Pose2::new(2.0 + d, 0.0, std::f64::consts::PI), &p);
+        assert_eq!(c.source, LineSource::Near, "{d} m: {c:?}");
+        assert!(!c.confirming, "{d} m: {c:?}");
+        let [x, _] = c.approach.unwrap_or_else(|| panic!("{d} m: {c:?}"));
+        assert!(x > d - 0.05, "{d} m: drives to the paint, {x:.2} m ahead");
+    }
+    // On the segment itself, 1 m before the corner: confirmed, nothing to approach.
+    let c = cue_with(ALONG, &p);
+    assert!(c.confirming && c.approach.is_none(), "{c:?}");
 }

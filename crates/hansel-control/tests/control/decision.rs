@@ -42,6 +42,7 @@ fn line(e: f64) -> LineCue {
         confirming: true,
         confirming_corner: false,
         incoming_in_view: false,
+        ends_in_view: false,
         candidate: true,
         exit: None,
         pursuit: None,
@@ -65,6 +66,7 @@ fn seen() -> LineCue {
         confirming: false,
         confirming_corner: false,
         incoming_in_view: false,
+        ends_in_view: false,
         candidate: false,
         exit: None,
         pursuit: None,
@@ -82,6 +84,7 @@ fn candidate() -> LineCue {
         confirming: false,
         confirming_corner: false,
         incoming_in_view: false,
+        ends_in_view: false,
         candidate: true,
         exit: None,
         pursuit: None,
@@ -98,6 +101,7 @@ fn far(e: f64) -> LineCue {
         confirming: false,
         confirming_corner: false,
         incoming_in_view: false,
+        ends_in_view: false,
         candidate: false,
         exit: None,
         pursuit: None,
@@ -1697,6 +1701,7 @@ fn the_forward_search_confirms_a_turn_either_way_and_a_corner_only_with_its_inco
     let n = p.recovery.n_confirm as usize;
     let no_arm = LineCue {
         incoming_in_view: false,
+        ends_in_view: false,
         ..corner_ahead()
     };
     for (heading, cue, confirms) in [
@@ -1734,6 +1739,7 @@ fn after_a_stage2_arrival_a_corner_ahead_confirms_without_its_incoming_arm_in_vi
     // the other arm alone in view; at a crumb the robot stands on the line driven.
     let no_arm = LineCue {
         incoming_in_view: false,
+        ends_in_view: false,
         ..corner_ahead()
     };
     let mut s = Script::load("tuned");
@@ -1892,8 +1898,8 @@ fn a_line_returning_in_the_grace_window_facing_back_is_not_followed() {
 /// `forward_search_m` at a loss that looked like a corner (the end of a line before a
 /// worn stretch on a curve looks like one) with a line seen beyond it before the loss:
 /// Stage 1 searches at the end first; when it finds nothing, the robot turns back to
-/// the heading where the line ran out and searches forward from there (its Stage 1 is
-/// the next cycle) before any Stage 2. In a visual loss (nothing beyond until the line
+/// the heading where the line ran out and searches forward from there (its Stage 1
+/// stays in the same cycle) before any Stage 2. In a visual loss (nothing beyond until the line
 /// returns in Stage 1), Stage 2 follows as in the paper's recovery.
 #[test]
 fn after_a_corners_empty_stage1_the_forward_search_runs_from_where_the_line_ran_out() {
@@ -1930,7 +1936,7 @@ fn after_a_corners_empty_stage1_the_forward_search_runs_from_where_the_line_ran_
     assert_eq!(t.behaviour(), Behaviour::Forward);
     let t = s.run_until(lost(), 200, |e| matches!(e, Event::ForwardEnded { .. }));
     assert!(
-        t.has(|e| matches!(e, Event::Stage1Started { cycle: 1, .. })),
+        t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })),
         "{t:?}"
     );
     // That Stage 1 ends without the line too: now Stage 2 drives back.
@@ -1938,7 +1944,71 @@ fn after_a_corners_empty_stage1_the_forward_search_runs_from_where_the_line_ran_
         matches!(e, Event::Stage1Timeout { .. })
     });
     assert!(
-        t.has(|e| matches!(e, Event::Stage2Started { cycle: 1, .. })),
+        t.has(|e| matches!(e, Event::Stage2Started { cycle: 0, .. })),
         "{t:?}"
     );
+}
+
+/// Off a stretch where the line ran out in view (its near blob ended inside the near
+/// field: a worn stretch) with nothing seen beyond, Stage 1 searches at the end first;
+/// when it finds nothing, the forward search runs from where the line ran out, in the
+/// same cycle, before any Stage 2. In a visual loss the line was in view up to the far
+/// field when it went: Stage 2 follows the empty Stage 1 as in the paper's recovery.
+#[test]
+fn where_the_line_ran_out_in_view_an_empty_stage1_searches_forward_before_stage2() {
+    let p = profile("tuned");
+    let stage1_max = ticks(p.recovery.spin_max_s + p.recovery.sweep_s) + 2;
+    for ends in [true, false] {
+        let mut s = crumbed(Script::new(p.clone()));
+        let ending = LineCue {
+            ends_in_view: ends,
+            ..line(0.0)
+        };
+        s.run(20, ending);
+        let t = s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+        assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+        let t = s.run_until(lost(), stage1_max, |e| {
+            matches!(e, Event::Stage1Timeout { .. })
+        });
+        assert_eq!(
+            t.has(|e| matches!(e, Event::Stage2Started { .. })),
+            !ends,
+            "ends {ends}: {t:?}"
+        );
+        if ends {
+            // Turning back to where the line ran out (here already), then driving on.
+            assert_eq!(t.behaviour(), Behaviour::Forward, "{t:?}");
+            let t = s.run_until(lost(), 400, |e| matches!(e, Event::ForwardEnded { .. }));
+            assert!(
+                t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })),
+                "{t:?}"
+            );
+        }
+    }
+}
+
+/// `approach_after_forward`: in the Stage 1 where a forward search ended, a line in
+/// view too far to confirm is driven to; a Stage 1 that no forward search preceded
+/// spins past it (`approach_max_m` is 0).
+#[test]
+fn in_the_stage1_after_a_forward_search_a_line_too_far_to_confirm_is_approached() {
+    let p = profile("tuned");
+    assert!(p.recovery.approach_after_forward && p.recovery.approach_max_m == 0.0);
+    let far_off = LineCue {
+        approach: Some([0.4, 0.25]),
+        ..candidate()
+    };
+    let mut s = crumbed(Script::new(p.clone()));
+    s.run(20, line(0.0));
+    let g = ticks(p.recovery.grace_s) + 1;
+    s.run_until(beyond(0.0), g, |e| matches!(e, Event::LineLost { .. }));
+    s.run_until(lost(), 400, |e| matches!(e, Event::ForwardEnded { .. }));
+    let t = s.tick(far_off);
+    assert_eq!(t.behaviour(), Behaviour::Approach, "{t:?}");
+    // Toward the left: the right wheel leads.
+    assert!(t.command().right > t.command().left, "{t:?}");
+    let mut s = Script::load("tuned");
+    s.follow_then_lose(0.0);
+    let t = s.tick(far_off);
+    assert_ne!(t.behaviour(), Behaviour::Approach, "{t:?}");
 }
