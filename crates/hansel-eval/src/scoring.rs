@@ -218,7 +218,8 @@ pub struct Score {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub kidnaps_detected_s: Vec<f64>,
     /// A `gap` fault only: the robot drove past the worn stretch's end, on the line
-    /// (ground truth), before the episode was decided and followed. A success that
+    /// and facing the course's way (ground truth), within a metre of the course beyond
+    /// it, before the episode was decided and followed. A success that
     /// confirms the line *behind* the stretch and loses it there again is a success by
     /// PROTOCOL.md section 5 that never crossed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -249,8 +250,13 @@ pub struct Scorer {
 }
 
 /// How far past a worn stretch's end, and how near the line, the robot must be to have
-/// crossed it, metres.
+/// crossed it, metres. The crossing is the stretch of course that begins where the worn
+/// one ends, `CROSSED_WITHIN_M` long: ground truth's progress is the course's nearest
+/// point, so a robot that drives off across the course's inside and lands on another
+/// part of it (a lap's later stretch or an earlier one) jumps by metres and has not
+/// crossed; one that follows on from the stretch's end passes through it.
 const CROSSED_PAST_M: f64 = 0.05;
+const CROSSED_WITHIN_M: f64 = 1.0;
 const CROSSED_NEAR_LINE_M: f64 = 0.1;
 
 impl Scorer {
@@ -355,8 +361,12 @@ impl Scorer {
         }
         if let Some(end) = self.crossing_progress_m {
             let truth = &rec.truth;
-            if truth.progress_m >= end + CROSSED_PAST_M
+            // On the crossing, near the line, facing the course's way (not a robot
+            // that confirmed facing back there).
+            let past = truth.progress_m - (end + CROSSED_PAST_M);
+            if (0.0..=CROSSED_WITHIN_M).contains(&past)
                 && truth.robot_to_line_m <= CROSSED_NEAR_LINE_M
+                && truth.heading_error_rad.abs() < std::f64::consts::FRAC_PI_2
             {
                 self.score.crossed_gap = Some(true);
             }

@@ -384,8 +384,9 @@ fn finishing_early_scores_what_stands() {
 }
 
 /// A `gap` success counts as across the worn stretch only once ground truth has the
-/// robot past its end on the line: a confirmation behind the stretch that loses the
-/// line there again never crossed, nor does a robot past the end but off the line.
+/// robot past its end on the line, facing the course's way: a confirmation behind the
+/// stretch that loses the line there again never crossed, nor does a robot past the end
+/// but off the line or facing back, nor one that landed metres on along the course.
 #[test]
 fn a_gap_success_crossed_only_when_the_robot_passes_the_stretch_on_the_line() {
     let gap = FaultPlan::Gap {
@@ -393,7 +394,7 @@ fn a_gap_success_crossed_only_when_the_robot_passes_the_stretch_on_the_line() {
         length_m: 0.5,
     };
     // The stretch ends 1.0 + 0.5 m of progress from the start.
-    let run = |progress_after_m: f64, off_line_m: f64| {
+    let run = |progress_after_m: f64, off_line_m: f64, heading_error_rad: f64| {
         let mut log = Log {
             scorer: Scorer::new(&gap, ScoringRules::default()).crossing_at(1.5),
             t: 0.0,
@@ -408,15 +409,24 @@ fn a_gap_success_crossed_only_when_the_robot_passes_the_stretch_on_the_line() {
         assert_eq!(log.score().crossed_gap, Some(false));
         log.truth.progress_m = progress_after_m;
         log.truth.robot_to_line_m = off_line_m;
+        log.truth.heading_error_rad = heading_error_rad;
         log.until(12.0);
         let s = log.score();
         assert_eq!(s.outcome, Outcome::Success);
         s.crossed_gap
     };
-    assert_eq!(run(1.6, 0.02), Some(true));
-    assert_eq!(run(1.5, 0.02), Some(false), "at the end, not past it");
-    assert_eq!(run(1.2, 0.02), Some(false), "behind the stretch");
-    assert_eq!(run(1.6, 0.3), Some(false), "past it, but off the line");
+    assert_eq!(run(1.6, 0.02, 0.3), Some(true));
+    assert_eq!(run(2.5, 0.02, 0.0), Some(true), "at the crossing's far end");
+    assert_eq!(run(1.5, 0.02, 0.0), Some(false), "at the end, not past it");
+    assert_eq!(run(1.2, 0.02, 0.0), Some(false), "behind the stretch");
+    assert_eq!(run(1.6, 0.3, 0.0), Some(false), "past it, but off the line");
+    assert_eq!(run(1.6, 0.02, 2.5), Some(false), "past it, facing back");
+    // Landed on a part of the course metres on (across the course's inside).
+    assert_eq!(
+        run(5.5, 0.02, 0.0),
+        Some(false),
+        "on another part of the course"
+    );
     // Another fault kind has no crossing to score.
     let log = Log::new(paper_fault());
     assert_eq!(log.score().crossed_gap, None);
