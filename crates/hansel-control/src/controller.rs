@@ -124,6 +124,8 @@ pub struct Controller {
     /// The wheels' motion alone, integrated: smooth where the VO jumps, and accurate
     /// over the second the line memory needs it (`line_memory.rs`).
     wheel_pose: Pose2,
+    /// The wheels' motion over this tick's interval (dead_reckoning.rs).
+    wheel_step: Pose2,
     /// Obstacles seen in the last seconds, and the guard on turns and drives
     /// (`safety.obstacle_memory_s`; none: off).
     obstacles: Option<ObstacleMemory>,
@@ -183,6 +185,7 @@ impl Controller {
             wheels: WheelOdometry::new(params.robot),
             vo_prev: None,
             wheel_pose: Pose2::IDENTITY,
+            wheel_step: Pose2::IDENTITY,
             obstacles: (params.safety.obstacle_memory_s > 0.0).then(|| {
                 let ticks = params.safety.obstacle_memory_s / hansel_core::CONTROL_PERIOD.as_secs();
                 ObstacleMemory::new(&k, &mount, params.robot, ticks.ceil() as u32)
@@ -220,6 +223,12 @@ impl Controller {
     /// wheels where the VO gives none).
     pub fn pose(&self) -> Pose2 {
         self.pose
+    }
+
+    /// The wheels' gain difference (right less left) the dead reckoning has learned
+    /// from the line (`dead_reckoning.calibrate_from_line`; 0 without it).
+    pub fn wheel_gain_difference(&self) -> f64 {
+        self.wheels.differential()
     }
 
     /// The latest semantic detections (from a detector running at its own rate); they
@@ -274,6 +283,10 @@ impl Controller {
             obstacles: self.obstacles.as_ref(),
             crumbs: &self.line_map,
         });
+        let dr = &self.params.dead_reckoning;
+        if let Some(drift) = self.cues.registration().filter(|_| dr.calibrate_from_line) {
+            self.wheels.calibrate(&self.wheel_step, drift.theta);
+        }
 
         // ---- Plan
         let plan = self.decision.plan(&cues, &mut self.line_map, &mut events);
@@ -365,6 +378,7 @@ impl Controller {
         // The wheels drove the last command over the interval (dead_reckoning.rs).
         let wheels = self.wheels.advance(&self.last_command, interval_s);
         self.wheel_pose = self.wheel_pose.compose(&wheels);
+        self.wheel_step = wheels;
         let dr = &self.params.dead_reckoning;
         let mut view = ViewCounts::default();
         let mut kidnapped = false;

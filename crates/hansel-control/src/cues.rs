@@ -94,6 +94,15 @@ const DRIVEN_SHARE: f64 = 0.6;
 /// Fewer points than this tell nothing.
 const DRIVEN_MIN_POINTS: usize = 3;
 
+/// A near line runs against the course when at least `DRIVEN_SHARE` of its floor points
+/// lie within `AGAINST_NEAR_M` of the breadcrumbs of the last `AGAINST_RECENT_M` and
+/// the robot faces more than 90 deg from the way those crumbs were driven: aligned on
+/// it, the robot would follow the course backward. Over 20 m the odometry drifts a few
+/// centimetres on the built-in worlds; a course longer than that is judged on its last
+/// 20 m only.
+const AGAINST_NEAR_M: f64 = 0.08;
+const AGAINST_RECENT_M: f64 = 20.0;
+
 /// The cue builder and its memory across frames.
 #[derive(Clone, Debug)]
 pub struct CueBuilder {
@@ -120,6 +129,8 @@ pub struct CueBuilder {
     /// Passing with clearance (`avoidance.pass_clearance_m`), and its last finding.
     clearance: Clearance,
     last_pass: Option<Pass>,
+    /// This tick's registration of the line memory (`registration`).
+    registration: Option<Pose2>,
 }
 
 /// Half the painted line's width in whole pixels at the middle of the image's bottom
@@ -155,6 +166,7 @@ impl CueBuilder {
                 .map_or(0.0, |p| p[0].max(0.0)),
             clearance: Clearance::default(),
             last_pass: None,
+            registration: None,
         }
     }
 
@@ -176,8 +188,16 @@ impl CueBuilder {
         self.last_pass
     }
 
+    /// The correction this tick's registration of the line memory applied (in the
+    /// wheels' frame, `line_following.register_memory`), if it ran: its rotation is
+    /// the wheels' heading error over the tick (dead_reckoning.rs, calibration).
+    pub fn registration(&self) -> Option<Pose2> {
+        self.registration
+    }
+
     /// The Decision Layer's cues for this tick.
     pub fn cues(&mut self, a: &Analyzed) -> Cues {
+        self.registration = None;
         let Analyzed {
             stamp,
             line,
@@ -194,6 +214,12 @@ impl CueBuilder {
             .near_line
             .filter(|_| cue.source == LineSource::Near)
             .is_some_and(|n| on_driven_line(n.points.as_slice(), &pose, crumbs));
+        // Only a recovery confirms against it (the crumbs' search costs 20-50 us).
+        cue.against_course = !a.following
+            && line
+                .near_line
+                .filter(|_| cue.source == LineSource::Near)
+                .is_some_and(|n| against_course(n.points.as_slice(), &pose, crumbs));
         cue.pursuit = self.pursue(a, &cue);
         let pass = self.check_pass(stamp, cue.pursuit.as_ref(), obstacles, &pose, &wheel_pose);
         self.last_pass = pass;
@@ -272,7 +298,7 @@ impl CueBuilder {
         let (now, pose) = (a.stamp, &a.wheel_pose);
         let seen = a.line.near_line.filter(|_| cue.source == LineSource::Near);
         if let Some(nl) = seen.filter(|_| lf.register_memory) {
-            self.memory.register(pose, &nl.points);
+            self.registration = self.memory.register(pose, &nl.points);
         }
         match seen {
             Some(nl) => match a.obstacles {
@@ -333,6 +359,7 @@ impl CueBuilder {
             approach: self.approach(line),
             beyond,
             on_driven_line: false,
+            against_course: false,
         }
     }
 
@@ -501,20 +528,43 @@ impl CueBuilder {
 /// The near line's floor `points` (robot frame) lie on the line already driven: see
 /// `DRIVEN_SHARE`.
 fn on_driven_line(points: &[[f32; 2]], pose: &Pose2, crumbs: &LineMap) -> bool {
+    let recent = (DRIVEN_RECENT_M / crumbs.spacing_m()).ceil() as usize + 1;
+    most_points(points, pose, crumbs, |q| {
+        crumbs
+            .distance_to_recent(q, recent)
+            .is_some_and(|d| d <= DRIVEN_NEAR_M)
+    })
+}
+
+/// The near line's floor `points` (robot frame) lie on the crumbs, driven the other
+/// way from the robot's heading: see `AGAINST_NEAR_M`.
+fn against_course(points: &[[f32; 2]], pose: &Pose2, crumbs: &LineMap) -> bool {
+    let recent = (AGAINST_RECENT_M / crumbs.spacing_m()).ceil() as usize + 1;
+    most_points(points, pose, crumbs, |q| {
+        crumbs.nearest_recent(q, recent).is_some_and(|(d, way)| {
+            d <= AGAINST_NEAR_M
+                && hansel_core::pose::wrap_angle(way - pose.theta).abs()
+                    > std::f64::consts::FRAC_PI_2
+        })
+    })
+}
+
+/// At least `DRIVEN_SHARE` of `points` (robot frame; at least `DRIVEN_MIN_POINTS`),
+/// taken to the crumbs' frame at `pose`, pass `test`; never without crumbs.
+fn most_points(
+    points: &[[f32; 2]],
+    pose: &Pose2,
+    crumbs: &LineMap,
+    test: impl Fn([f64; 2]) -> bool,
+) -> bool {
     if points.len() < DRIVEN_MIN_POINTS || crumbs.is_empty() {
         return false;
     }
-    let recent = (DRIVEN_RECENT_M / crumbs.spacing_m()).ceil() as usize + 1;
-    let near = points
+    let passing = points
         .iter()
-        .filter(|p| {
-            let q = pose.transform_point([f64::from(p[0]), f64::from(p[1])]);
-            crumbs
-                .distance_to_recent(q, recent)
-                .is_some_and(|d| d <= DRIVEN_NEAR_M)
-        })
+        .filter(|p| test(pose.transform_point([f64::from(p[0]), f64::from(p[1])])))
         .count();
-    near as f64 >= DRIVEN_SHARE * points.len() as f64
+    passing as f64 >= DRIVEN_SHARE * points.len() as f64
 }
 
 /// Where a near blob that ends inside the near field (a corner ahead) leaves the
@@ -604,5 +654,43 @@ mod tests {
         // With the box elsewhere every point is kept.
         let far = crate::obstacle_memory::memory_with_box([-1.0, -1.0], 0.05);
         assert_eq!(paint_points(&seen, &far, &pose).len(), 14);
+    }
+
+    /// Crumbs along y = 0 driven toward +x, 0.1 m apart, then a leg up x = 3.
+    fn crumbs() -> LineMap {
+        let mut m = LineMap::new(0.1, 2000).unwrap();
+        for i in 0..=30 {
+            m.push(Pose2::new(0.1 * f64::from(i), 0.0, 0.0));
+        }
+        for i in 1..=20 {
+            m.push(Pose2::new(
+                3.0,
+                0.1 * f64::from(i),
+                std::f64::consts::FRAC_PI_2,
+            ));
+        }
+        m
+    }
+
+    /// Points along the robot's axis from 0.3 to 0.5 m ahead.
+    fn ahead() -> Vec<[f32; 2]> {
+        (0..10).map(|i| [0.3 + 0.02 * i as f32, 0.0]).collect()
+    }
+
+    #[test]
+    fn a_line_on_the_crumbs_faced_the_other_way_runs_against_the_course() {
+        let m = crumbs();
+        let pts = ahead();
+        // At (1.5, 0.03) on the first leg: facing -x, against it; at (1.0, 0.03) facing
+        // +x, along it (either way 2-3 m back along the crumbs: not the line just driven).
+        assert!(against_course(&pts, &Pose2::new(1.5, 0.03, 3.1), &m));
+        assert!(!on_driven_line(&pts, &Pose2::new(1.5, 0.03, 3.1), &m));
+        assert!(!against_course(&pts, &Pose2::new(1.0, 0.03, 0.1), &m));
+        // 0.15 m beside it: no crumb near, nothing said.
+        assert!(!against_course(&pts, &Pose2::new(1.5, 0.15, 3.1), &m));
+        // On the second leg facing down it (-y): against.
+        assert!(against_course(&pts, &Pose2::new(3.0, 1.9, -1.57), &m));
+        // Too few points tell nothing.
+        assert!(!against_course(&pts[..2], &Pose2::new(1.5, 0.03, 3.1), &m));
     }
 }

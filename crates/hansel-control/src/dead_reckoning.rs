@@ -17,6 +17,23 @@
 //! still while the robot drives up to a box of one flat colour filling the view: its
 //! matches sit on the box, the pose stalls, and what the obstacle memory then records
 //! of the box lies ahead of where the box is (random seed 5005, pair 23: 0.25 m).
+//!
+//! **Calibration from the line** (`calibrate_from_line`). The wheels' gain error turns
+//! the dead-reckoned heading while the robot drives straight: 3 % on one wheel and -3 %
+//! on the other is a phantom turn of 0.5 rad per metre on the 0.12 m axle, 16 deg in
+//! the first metre of a run on the factory hall's floor, where the VO gives nothing to
+//! correct it, and the recovery's heading tests then refuse the true line. The line
+//! memory is kept in the wheels' frame and registered to every frame's line points
+//! (`line_memory.rs`): the rotation that registration applies is the wheels' heading
+//! error over the tick, measured against paint that does not move. Driving forward
+//! (each wheel's error then acts through their difference `d = g_right - g_left`, as a
+//! turn of `d v / b` for speed `v` and separation `b`), a rotation `e` over a step of
+//! `s` metres says `d` is off by `-e b / s`. The estimate moves toward it by the share
+//! `s / S` of the distance `S` it has been measured over, capped at
+//! [`CALIBRATION_SPAN_M`] (a running mean that keeps learning), within
+//! [`MAX_DIFFERENTIAL`]. Steps that turn sharper than [`CALIBRATION_MAX_CURVATURE`]
+//! are left out: there the wheels' common gain error (which a straight cannot show)
+//! also turns the heading.
 
 use hansel_core::pose::wrap_angle;
 use hansel_core::{Pose2, RobotParams, WheelCommand};
@@ -34,7 +51,20 @@ pub struct DeadReckoningParams {
     /// The largest distance between the VO's and the wheels' translation in one step
     /// that still takes the VO's motion, metres (0: not tested).
     pub max_disagreement_m: f64,
+    /// Learn the wheels' gain difference from the line memory's registration while the
+    /// line is followed (see the module note).
+    pub calibrate_from_line: bool,
 }
+
+/// The calibration's running mean spans at most this distance driven, metres.
+pub const CALIBRATION_SPAN_M: f64 = 2.0;
+/// The largest gain difference the calibration believes (a wheel 5 % slower than the
+/// other and the reverse).
+pub const MAX_DIFFERENTIAL: f64 = 0.1;
+/// Steps turning sharper than this do not calibrate, 1/m (a 1 m radius).
+pub const CALIBRATION_MAX_CURVATURE: f64 = 1.0;
+/// Steps shorter than this do not calibrate, metres (4 mm in a 50 ms tick: 0.08 m/s).
+pub const CALIBRATION_MIN_STEP_M: f64 = 0.004;
 
 impl Default for DeadReckoningParams {
     fn default() -> Self {
@@ -42,6 +72,7 @@ impl Default for DeadReckoningParams {
             enabled: false,
             max_disagreement_deg: 8.0,
             max_disagreement_m: 0.0,
+            calibrate_from_line: false,
         }
     }
 }
@@ -52,6 +83,10 @@ pub struct WheelOdometry {
     robot: RobotParams,
     /// The lagged wheel speeds now, command units (left, right).
     speed: [f64; 2],
+    /// The estimated gain difference, right less left (`calibrate`).
+    differential: f64,
+    /// The distance the estimate has been measured over, metres.
+    calibrated_m: f64,
 }
 
 impl WheelOdometry {
@@ -60,7 +95,32 @@ impl WheelOdometry {
         WheelOdometry {
             robot,
             speed: [0.0; 2],
+            differential: 0.0,
+            calibrated_m: 0.0,
         }
+    }
+
+    /// The estimated gain difference, right wheel's less left's (0.02: the right wheel
+    /// runs 2 % faster than the left for the same command).
+    pub fn differential(&self) -> f64 {
+        self.differential
+    }
+
+    /// Takes the heading error `drift_rad` that the wheels' `step` (this tick's
+    /// [`WheelOdometry::advance`]) made against the line, positive where they turned
+    /// more to the left than the robot did (see the module note).
+    pub fn calibrate(&mut self, step: &Pose2, drift_rad: f64) {
+        let s = step.x;
+        if !(s.is_finite() && drift_rad.is_finite())
+            || s < CALIBRATION_MIN_STEP_M
+            || step.theta.abs() > CALIBRATION_MAX_CURVATURE * s
+        {
+            return;
+        }
+        self.calibrated_m = (self.calibrated_m + s).min(CALIBRATION_SPAN_M);
+        let b = self.robot.wheel_separation_m;
+        self.differential = (self.differential - drift_rad * b / self.calibrated_m)
+            .clamp(-MAX_DIFFERENTIAL, MAX_DIFFERENTIAL);
     }
 
     /// The robot's motion over `dt_s` in its own frame at the start (x forward, y left)
@@ -81,7 +141,10 @@ impl WheelOdometry {
             command.left + (self.speed[0] - command.left) * decay,
             command.right + (self.speed[1] - command.right) * decay,
         ];
-        let (v, w) = self.robot.twist(&WheelCommand::new(l, r));
+        let half = 0.5 * self.differential;
+        let (v, w) = self
+            .robot
+            .twist(&WheelCommand::new(l * (1.0 - half), r * (1.0 + half)));
         let dth = w * dt_s;
         // The chord of the arc: heading at the interval's middle.
         let d = v * dt_s;
@@ -142,6 +205,55 @@ mod tests {
         let x: f64 = (0..100).map(|_| w.advance(&cmd, 0.05).x).sum();
         let want = 0.25 * (5.0 - 0.08 * (1.0 - (-5.0f64 / 0.08).exp()));
         assert!((x - want).abs() < 1e-9, "{x} vs {want}");
+    }
+
+    /// Fed the heading error its own model makes against a robot whose right wheel
+    /// runs 4 % faster than its left, the calibration learns the difference driving
+    /// straight and on a gentle curve, and the model's turn then matches the robot's;
+    /// spins and sharp turns teach it nothing.
+    #[test]
+    fn the_calibration_learns_the_wheels_gain_difference() {
+        let robot = RobotParams::jetbot();
+        let gains = [0.99, 1.03];
+        let mut w = WheelOdometry::new(robot);
+        let mut truth = WheelOdometry::new(robot);
+        let true_turn = |t: &mut WheelOdometry, c: &WheelCommand| {
+            t.advance(
+                &WheelCommand::new(c.left * gains[0], c.right * gains[1]),
+                0.05,
+            )
+        };
+        // A spin teaches nothing (its step does not drive forward).
+        let spin = WheelCommand::new(-0.4, 0.4);
+        for _ in 0..20 {
+            let (m, t) = (w.advance(&spin, 0.05), true_turn(&mut truth, &spin));
+            w.calibrate(&m, m.theta - t.theta);
+        }
+        assert_eq!(w.differential(), 0.0);
+        for cmd in [WheelCommand::new(0.5, 0.5), WheelCommand::new(0.48, 0.52)] {
+            for _ in 0..400 {
+                let (m, t) = (w.advance(&cmd, 0.05), true_turn(&mut truth, &cmd));
+                w.calibrate(&m, m.theta - t.theta);
+            }
+        }
+        assert!(
+            (w.differential() - 0.04).abs() < 0.002,
+            "{}",
+            w.differential()
+        );
+        let cmd = WheelCommand::new(0.5, 0.5);
+        let (m, t) = (w.advance(&cmd, 0.05), true_turn(&mut truth, &cmd));
+        // The common gain (1 % here) is not learned: within a few percent of the turn.
+        assert!(
+            (m.theta - t.theta).abs() < 0.05 * t.theta.abs(),
+            "{m:?} {t:?}"
+        );
+        // Garbage is ignored, and the estimate stays within its bounds.
+        w.calibrate(&m, f64::NAN);
+        for _ in 0..100 {
+            w.calibrate(&m, -1.0);
+        }
+        assert_eq!(w.differential(), MAX_DIFFERENTIAL);
     }
 
     #[test]

@@ -105,6 +105,10 @@ pub struct LineCue {
     /// The near line lies on the line already driven (the recent breadcrumbs): a
     /// robot turned round at a worn stretch sees it.
     pub on_driven_line: bool,
+    /// The near line lies on the breadcrumbs of the last 20 m, and the robot faces
+    /// against the way they were driven (computed only while recovering): aligned on
+    /// it, the robot would follow the course backward.
+    pub against_course: bool,
 }
 
 impl LineCue {
@@ -122,6 +126,7 @@ impl LineCue {
             approach: None,
             beyond: None,
             on_driven_line: false,
+            against_course: false,
         }
     }
     pub fn visible(&self) -> bool {
@@ -1052,7 +1057,12 @@ impl DecisionLayer {
         // 69-82 deg off, 0.2 m beside the line).
         let on_incoming = cues.line.incoming_in_view || self.returned_to_crumb;
         let corner = cues.line.confirming_corner && on_incoming && self.faces_expected(cues);
-        if (aligned || corner) && !self.back_on_driven_line(cues) {
+        // Never facing against the way the crumbs there were driven (`against_course`):
+        // beyond a worn stretch that hides a sharp corner, the forward search drove on
+        // across the course's inside and confirmed a stretch driven metres before, facing
+        // back along it (`gap`, seed 2: 16 of 34 successes facing back).
+        let against = self.p.recovery.reject_reversed && cues.line.against_course;
+        if (aligned || corner) && !against && !self.back_on_driven_line(cues) {
             count + 1
         } else {
             0

@@ -125,13 +125,25 @@ impl LineMap {
     /// The distance from `p` (the crumbs' frame) to the polyline through the newest
     /// `recent` crumbs, metres; `None` with no crumb.
     pub fn distance_to_recent(&self, p: [f64; 2], recent: usize) -> Option<f64> {
+        self.nearest_recent(p, recent).map(|(d, _)| d)
+    }
+
+    /// [`LineMap::distance_to_recent`] with the direction the robot drove along the
+    /// polyline there: the nearest segment's, from the older crumb to the newer, radians
+    /// (a single crumb: its heading).
+    pub fn nearest_recent(&self, p: [f64; 2], recent: usize) -> Option<(f64, f64)> {
         let n = self.crumbs.len();
         let from = n.saturating_sub(recent.max(1));
-        let mut pts = self.crumbs.range(from..).map(|c| [c.x, c.y]);
-        let mut a = pts.next()?;
-        let mut best = (p[0] - a[0]).hypot(p[1] - a[1]);
-        for b in pts {
-            best = best.min(distance_to_segment(p, a, b));
+        let mut pts = self.crumbs.range(from..);
+        let first = pts.next()?;
+        let mut a = [first.x, first.y];
+        let mut best = ((p[0] - a[0]).hypot(p[1] - a[1]), first.theta);
+        for c in pts {
+            let b = [c.x, c.y];
+            let d = distance_to_segment(p, a, b);
+            if d < best.0 {
+                best = (d, (b[1] - a[1]).atan2(b[0] - a[0]));
+            }
             a = b;
         }
         Some(best)
@@ -172,6 +184,10 @@ mod tests {
         assert!((d([0.35, 0.04], 6) - 0.65).abs() < 1e-12);
         // Beyond the end, to the end crumb.
         assert!((d([1.0, 0.8], 16) - 0.3).abs() < 1e-12);
+        // The way driven there: along +x on the first leg, +y on the second.
+        let way = |p: [f64; 2]| m.nearest_recent(p, 16).unwrap().1;
+        assert!(way([0.35, 0.04]).abs() < 1e-12);
+        assert!((way([1.03, 0.25]) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
     }
 
     #[test]

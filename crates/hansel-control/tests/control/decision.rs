@@ -49,6 +49,7 @@ fn line(e: f64) -> LineCue {
         approach: None,
         beyond: None,
         on_driven_line: false,
+        against_course: false,
     }
 }
 
@@ -73,6 +74,7 @@ fn seen() -> LineCue {
         approach: None,
         beyond: None,
         on_driven_line: false,
+        against_course: false,
     }
 }
 
@@ -91,6 +93,7 @@ fn candidate() -> LineCue {
         approach: None,
         beyond: None,
         on_driven_line: false,
+        against_course: false,
     }
 }
 
@@ -108,6 +111,7 @@ fn far(e: f64) -> LineCue {
         approach: None,
         beyond: None,
         on_driven_line: false,
+        against_course: false,
     }
 }
 
@@ -1685,6 +1689,30 @@ fn after_the_forward_search_the_spin_confirms_a_turn_either_way_but_not_the_way_
         .iter()
         .all(|t| !t.has(|e| matches!(e, Event::Reacquired { .. })));
     assert!(refused);
+}
+
+/// A line that lies on the breadcrumbs, faced against the way they were driven
+/// (`against_course`), is not confirmed in Stage 1 with `reject_reversed`; the same
+/// line faced the course's way is. `paper` takes it either way.
+#[test]
+fn a_line_faced_against_the_way_the_crumbs_were_driven_is_not_confirmed() {
+    let against = LineCue {
+        against_course: true,
+        ..confirming()
+    };
+    for (profile, refused) in [("tuned", true), ("paper", false)] {
+        for cue in [against, confirming()] {
+            let mut s = Script::load(profile);
+            s.follow_then_lose(0.0);
+            let n = s.p().recovery.n_confirm as usize;
+            let got = s
+                .run(n + 1, cue)
+                .iter()
+                .any(|t| t.has(|e| matches!(e, Event::Reacquired { .. })));
+            let want = !(refused && cue.against_course);
+            assert_eq!(got, want, "{profile}: {cue:?}");
+        }
+    }
 }
 
 /// In the forward search itself the robot has driven on past where the line ran out:

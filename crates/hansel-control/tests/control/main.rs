@@ -1,5 +1,6 @@
 //! The integration tests of hansel-control, in one binary (one link instead of one per file).
 
+mod calibration;
 mod corner_confirmation;
 mod decision;
 mod no_allocation;
