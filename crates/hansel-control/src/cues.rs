@@ -214,7 +214,8 @@ impl CueBuilder {
             .near_line
             .filter(|_| cue.source == LineSource::Near)
             .is_some_and(|n| on_driven_line(n.points.as_slice(), &pose, crumbs));
-        // Only a recovery confirms against it (the crumbs' search costs 20-50 us).
+        // Only a recovery confirms against it: the following tick skips the search of
+        // every point against the last 20 m of crumbs.
         cue.against_course = !a.following
             && line
                 .near_line

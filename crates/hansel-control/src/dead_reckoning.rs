@@ -58,8 +58,8 @@ pub struct DeadReckoningParams {
 
 /// The calibration's running mean spans at most this distance driven, metres.
 pub const CALIBRATION_SPAN_M: f64 = 2.0;
-/// The largest gain difference the calibration believes (a wheel 5 % slower than the
-/// other and the reverse).
+/// The largest gain difference the calibration believes (one wheel 5 % fast, the
+/// other 5 % slow).
 pub const MAX_DIFFERENTIAL: f64 = 0.1;
 /// Steps turning sharper than this do not calibrate, 1/m (a 1 m radius).
 pub const CALIBRATION_MAX_CURVATURE: f64 = 1.0;
