@@ -49,6 +49,12 @@ const SIDE: usize = 400;
 pub const HORIZON_S: f64 = 0.3;
 /// Backing off: this wheel fraction, straight back.
 pub const BACK_OFF: f64 = 0.15;
+/// Backing off goes only over ground the robot has just driven forward over, and at
+/// most this far back, metres (the footprint's length): the camera never sees behind
+/// the robot, and a box it passed has left the memory after `obstacle_memory_s` (`gap`,
+/// seed 2, episode 446: a Stage 2 whose turns the guard refused backed off 0.2 m over
+/// five seconds into a box seen 12 s before).
+pub const MAX_REVERSIBLE_M: f64 = 0.16;
 
 /// The memory and its guard.
 #[derive(Clone, Debug)]
@@ -76,6 +82,10 @@ pub struct ObstacleMemory {
     /// The tick each cell last cast its shadow (one cast a cell a frame, however many
     /// samples fall in it).
     cast: Vec<u32>,
+    /// The pose of the last `observe` (`moved`).
+    last_pose: Option<Pose2>,
+    /// How far the robot may back off now, metres (`MAX_REVERSIBLE_M`).
+    reversible_m: f64,
 }
 
 /// What the guard did to a command.
@@ -130,7 +140,21 @@ impl ObstacleMemory {
             memory_ticks: memory_ticks.max(1),
             shadow_m: 0.0,
             cast: Vec::new(),
+            last_pose: None,
+            reversible_m: 0.0,
         }
+    }
+
+    /// Takes the robot's move to `pose`: ground driven forward over may be backed over
+    /// again, up to [`MAX_REVERSIBLE_M`]; backing uses it up.
+    pub fn moved(&mut self, pose: &Pose2) {
+        if let Some(last) = self.last_pose {
+            let forward = last.inverse().compose(pose).x;
+            if forward.is_finite() {
+                self.reversible_m = (self.reversible_m + forward).clamp(0.0, MAX_REVERSIBLE_M);
+            }
+        }
+        self.last_pose = Some(*pose);
     }
 
     /// Assumes every obstacle extends `shadow_m` behind the surface the camera sees
@@ -147,6 +171,8 @@ impl ObstacleMemory {
     /// Forgets everything (a new run, or a pose that no longer holds).
     pub fn clear(&mut self) {
         self.seen.iter_mut().for_each(|s| *s = 0);
+        self.last_pose = None;
+        self.reversible_m = 0.0;
     }
 
     fn cell(&self, p: [f64; 2]) -> Option<usize> {
@@ -186,6 +212,7 @@ impl ObstacleMemory {
     /// Adds this frame's depth, seen from `pose` (odometry frame).
     pub fn observe(&mut self, frame: &RgbdFrame, pose: &Pose2) {
         self.tick = self.tick.wrapping_add(1).max(1);
+        self.moved(pose);
         self.follow(pose);
         let (s, c) = pose.theta.sin_cos();
         for (&idx, ray) in self.samples.iter().zip(&self.rays) {
@@ -352,8 +379,8 @@ impl ObstacleMemory {
     }
 
     /// The guard: `cmd` if it keeps clear of remembered obstacles, else the first of
-    /// the opposite turn, backing off and stopping that covers no more than the robot
-    /// covers now.
+    /// the opposite turn, backing off (over ground just driven forward, see
+    /// [`MAX_REVERSIBLE_M`]) and stopping that covers no more than the robot covers now.
     pub fn guard(&self, pose: &Pose2, cmd: WheelCommand, margin_m: f64) -> (WheelCommand, Guarded) {
         let now = self.covered(pose, margin_m);
         // No more than now: a robot whose grown footprint already touches a cell (a
@@ -369,7 +396,7 @@ impl ObstacleMemory {
             return (opposite, Guarded::Reversed);
         }
         let back = WheelCommand::new(-BACK_OFF, -BACK_OFF);
-        if clear(&back) {
+        if self.reversible_m > 0.0 && clear(&back) {
             return (back, Guarded::BackedOff);
         }
         (WheelCommand::STOP, Guarded::Stopped)
@@ -424,12 +451,30 @@ mod tests {
         assert_eq!(m.covered(&Pose2::IDENTITY, 0.01), 0);
         let (cmd, g) = m.guard(&Pose2::IDENTITY, spin_left, 0.01);
         assert_eq!(g, Guarded::Reversed, "{cmd:?}");
-        // A box at the front right corner too: neither turn is clear; back off.
+        // A box at the front right corner too: neither turn is clear; back off, over
+        // ground just driven forward only, and no farther back than that.
         let mut m = memory_with_box([0.08, 0.12], 0.03);
         m.add_box([0.08, -0.12], 0.03);
+        assert_eq!(
+            m.guard(&Pose2::IDENTITY, spin_left, 0.01).1,
+            Guarded::Stopped
+        );
+        m.moved(&Pose2::new(-0.05, 0.0, 0.0));
+        m.moved(&Pose2::IDENTITY);
         let (cmd, g) = m.guard(&Pose2::IDENTITY, spin_left, 0.01);
         assert_eq!(g, Guarded::BackedOff, "{cmd:?}");
         assert!(cmd.left < 0.0 && cmd.right < 0.0);
+        // Backed 5 cm: that ground is used up; a turn in place gives none back.
+        m.moved(&Pose2::new(-0.05, 0.0, 0.0));
+        m.moved(&Pose2::new(-0.05, 0.0, 1.0));
+        assert_eq!(
+            m.guard(&Pose2::IDENTITY, spin_left, 0.01).1,
+            Guarded::Stopped
+        );
+        // A long drive forward lends at most MAX_REVERSIBLE_M.
+        m.moved(&Pose2::new(-2.0, 0.0, 0.0));
+        m.moved(&Pose2::new(0.0, 0.0, 0.0));
+        assert_eq!(m.reversible_m, MAX_REVERSIBLE_M);
         // A speck under the robot's middle, where no motion takes the footprint off it:
         // any command that presses no further in still goes (it used to stop for good).
         let m = memory_with_box([0.0, 0.0], 0.005);
