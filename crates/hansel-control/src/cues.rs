@@ -374,12 +374,8 @@ impl CueBuilder {
         let near_line = line.near_line?;
         let floor = near_line.floor?;
         let d = floor.distance_from_robot_m();
-        let after_forward = if r.approach_after_forward {
-            r.forward_search_m
-        } else {
-            0.0
-        };
-        let reach = r.approach_max_m.max(after_forward);
+        // The widest reach: whether a forward search preceded is the decision layer's.
+        let reach = r.approach_reach_m(true);
         let confirmable = d <= r.confirm_max_line_offset_m
             && line.near.is_some_and(|b| reaches_bottom(&b, self.height));
         if reach <= 0.0 || confirmable || d > reach {

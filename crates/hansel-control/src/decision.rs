@@ -1227,11 +1227,7 @@ impl DecisionLayer {
         let approach_time_left = !after_forward || self.approached_s < r.spin_max_s - 1e-9;
         let approaching =
             (r.approach_max_m > 0.0 || after_forward) && approach_time_left && !self.reversed(cues);
-        let reach = if after_forward {
-            r.approach_max_m.max(r.forward_search_m)
-        } else {
-            r.approach_max_m
-        };
+        let reach = r.approach_reach_m(after_forward);
         let approach = cues
             .line
             .approach

@@ -375,6 +375,19 @@ pub struct RecoveryParams {
     pub approach_after_forward: bool,
 }
 
+impl RecoveryParams {
+    /// How far away a line may be that Stage 1 approaches, metres: `approach_max_m`, and
+    /// in the Stage 1 after a forward search (`after_forward`) with
+    /// `approach_after_forward` at least `forward_search_m`.
+    pub fn approach_reach_m(&self, after_forward: bool) -> f64 {
+        if after_forward && self.approach_after_forward {
+            self.approach_max_m.max(self.forward_search_m)
+        } else {
+            self.approach_max_m
+        }
+    }
+}
+
 impl Default for RecoveryParams {
     fn default() -> Self {
         RecoveryParams {
