@@ -160,6 +160,11 @@ const FORWARD_CURVATURE_OVER_M: f64 = 0.4;
 /// the followed arc's heading, radians (35 deg, the sweep's width).
 const FORWARD_ARC_RAD: f64 = 0.610_865_238_198_015_2;
 
+/// A line beyond a corner counts as its continuation only once the robot has turned
+/// this far toward the corner's exit, radians (20 deg): straight on along the incoming
+/// arm the course turns away, and what shows ahead is another part of it.
+const CORNER_EXIT_MIN_RAD: f64 = 0.349_065_850_398_865_9;
+
 /// Where recovery stands.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Phase {
@@ -482,7 +487,19 @@ impl DecisionLayer {
         if self.phase == Phase::Following && self.lost_since.is_none() {
             self.beyond_seen = false;
         } else {
-            self.beyond_seen |= cues.line.beyond.is_some();
+            // Only where the robot faces a way the line may run on: within the reversal
+            // test's limits, and at a corner once at its apex (the remembered line run
+            // out) and turned toward its exit. On the way to the apex, or straight on
+            // along the incoming arm, or turned past the limits, a line beyond is
+            // another part of the course (at a V notch's tip its far stretch, which the
+            // approach then drove across the notch to: `paper`, seed 1, 3 runs).
+            let at_apex = cues.line.pursuit.is_none();
+            let toward_exit = match (self.corner_at_loss, self.deviation_from_expected(cues)) {
+                (Some(Side::Left), Some(dev)) => at_apex && dev >= CORNER_EXIT_MIN_RAD,
+                (Some(Side::Right), Some(dev)) => at_apex && dev <= -CORNER_EXIT_MIN_RAD,
+                _ => true,
+            };
+            self.beyond_seen |= cues.line.beyond.is_some() && toward_exit && !self.reversed(cues);
         }
         if cues.line.visible() || cues.line.pursuit.is_some() {
             self.guided_at = Some(now);
@@ -1123,6 +1140,41 @@ impl DecisionLayer {
             .is_some_and(|dev| self.turned_past_limits(dev))
     }
 
+    /// This recovery searches where the line is worn, not hidden, before any Stage 2:
+    /// the line ran out in view off a stretch (`ended_at_loss`), or a corner's outgoing
+    /// arm showed only beyond the near field, or a forward search has driven on (a
+    /// visual loss takes the whole line at once, and shows nothing beyond). The course
+    /// may turn there by as much as a corner does, either way, hidden in the worn
+    /// stretch, and its continuation may lie off to the side, too far to confirm.
+    fn worn_here(&self) -> bool {
+        (self.searching_on() && self.ran_out_in_view()) || self.turn_hidden()
+    }
+
+    /// `worn_here` off a stretch, or once a forward search has driven on: the course
+    /// may turn there either way by as much as a corner does (`forward_turn_limit_deg`).
+    /// A corner's own recovery keeps the corner's limits: the turn is the one seen.
+    fn turn_hidden(&self) -> bool {
+        let off_stretch = self.corner_at_loss.is_none() && self.ended_at_loss;
+        (self.searching_on() && off_stretch)
+            || self.searched_forward
+            || matches!(self.phase, Phase::Forward { .. })
+    }
+
+    /// Recovering where the line was lost, before any Stage 2 brought the robot back
+    /// to the line driven.
+    fn searching_on(&self) -> bool {
+        !self.returned_to_crumb && self.phase != Phase::Following
+    }
+
+    /// At this recovery's loss the line ran out in view: off a stretch, its near blob
+    /// ended inside the near field; at a corner, a line showed beyond it.
+    fn ran_out_in_view(&self) -> bool {
+        match self.corner_at_loss {
+            Some(_) => self.beyond_at_loss,
+            None => self.ended_at_loss,
+        }
+    }
+
     /// The reversal test's limits on `dev`, the heading less the expected one.
     fn turned_past_limits(&self, dev: f64) -> bool {
         let r = &self.p.recovery;
@@ -1134,12 +1186,8 @@ impl DecisionLayer {
             .reversal_limit_deg
             .max(r.reacquire_heading_limit_deg)
             .to_radians();
-        // Driving on in the forward search (and in the search where it ended) the
-        // robot has left the line driven behind: the course may turn there by as much
-        // as a corner does, either way, hidden in the worn stretch.
-        let forward = self.searched_forward || matches!(self.phase, Phase::Forward { .. });
         let (left, right) = match self.corner_at_loss.or(self.corner_past_crumb) {
-            _ if forward => {
+            _ if self.turn_hidden() => {
                 let turned = r.forward_turn_limit_deg.to_radians();
                 (turned, turned)
             }
@@ -1218,16 +1266,17 @@ impl DecisionLayer {
                 *spun_s += dt;
             }
         };
-        // The approach (`approach_max_m`; `approach_after_forward` in the Stage 1 after
-        // a forward search), toward a line that faces the expected way. Its time counts
-        // against T_spin, so an approach cannot run on; after a forward search it has a
-        // T_spin of its own (the line may lie off to the side, up to `forward_search_m`
-        // away, and a spin that found it has used its time).
-        let after_forward = r.approach_after_forward && self.searched_forward;
-        let approach_time_left = !after_forward || self.approached_s < r.spin_max_s - 1e-9;
+        // The approach (`approach_max_m`; `approach_after_forward` where the line is
+        // worn, `worn_here`), toward a line that faces the expected way. Its time counts
+        // against T_spin, so an approach cannot run on; where the line is worn it has
+        // the forward search's time of its own (the continuation may lie off to the
+        // side, up to `forward_search_m` away, and a spin that found it has used its
+        // time; T_spin drove an approach 0.3 m of such a metre).
+        let worn = r.approach_after_forward && self.worn_here();
+        let approach_time_left = !worn || self.approached_s < self.forward_time_s() - 1e-9;
         let approaching =
-            (r.approach_max_m > 0.0 || after_forward) && approach_time_left && !self.reversed(cues);
-        let reach = r.approach_reach_m(after_forward);
+            (r.approach_max_m > 0.0 || worn) && approach_time_left && !self.reversed(cues);
+        let reach = r.approach_reach_m(worn);
         let approach = cues
             .line
             .approach
@@ -1236,9 +1285,9 @@ impl DecisionLayer {
             .line
             .error
             .filter(|_| approaching && cues.line.source == LineSource::Far)
-            .or(cues.line.beyond.filter(|_| approaching && after_forward));
+            .or(cues.line.beyond.filter(|_| approaching && worn));
         let mut approach_clock = |spun_s: &mut f64| {
-            if after_forward {
+            if worn {
                 self.approached_s += dt;
             } else {
                 *spun_s += dt;
@@ -1315,12 +1364,8 @@ impl DecisionLayer {
         // forward from there, before driving back to the line already driven. So too
         // off a stretch where the line ran out in view with nothing seen beyond (a
         // worn stretch that hides a corner: its continuation lies off to the side).
-        let worn = match self.corner_at_loss {
-            Some(_) => self.beyond_at_loss,
-            None => self.ended_at_loss,
-        };
         let forward_after_empty = self.p.recovery.forward_search_m > 0.0
-            && worn
+            && self.ran_out_in_view()
             && cycle == 0
             && !self.searched_forward
             && !self.returned_to_crumb;

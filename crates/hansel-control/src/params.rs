@@ -368,10 +368,12 @@ pub struct RecoveryParams {
     /// then the spin resumes beside it and confirms it. 0 = off: a spin in place never
     /// confirms a line it stands too far from.
     pub approach_max_m: f64,
-    /// In the Stage 1 that follows a forward search (the robot beyond a worn stretch,
-    /// off the line), the approach also runs, up to `forward_search_m`: past a corner
-    /// hidden in the stretch the line's continuation is in view, off to the side, but
-    /// too far to confirm. Off: that Stage 1 confirms only what it stands beside.
+    /// In a Stage 1 where the line is worn (after a forward search, or where the line
+    /// ran out in view: its near blob ended inside the near field, or a corner's
+    /// outgoing arm showed only beyond it), the approach also runs, up to
+    /// `forward_search_m`, for as long as a forward search may: past a corner hidden in
+    /// the stretch the line's continuation is in view, off to the side, but too far to
+    /// confirm. Off: that Stage 1 confirms only what it stands beside.
     pub approach_after_forward: bool,
 }
 

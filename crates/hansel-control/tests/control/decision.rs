@@ -2040,3 +2040,112 @@ fn in_the_stage1_after_a_forward_search_a_line_too_far_to_confirm_is_approached(
     let t = s.tick(far_off);
     assert_ne!(t.behaviour(), Behaviour::Approach, "{t:?}");
 }
+
+/// Where the line ran out in view (a worn stretch), the first Stage 1 already searches
+/// as the one after a forward search does: a line too far to confirm is approached,
+/// and a line turned further than a straight stretch's limit, up to
+/// `forward_turn_limit_deg`, confirms (the course may turn inside the worn stretch).
+/// After a visual loss (the whole line went at once) neither: the spin goes past the
+/// far line, and the turned line is refused as reversed.
+#[test]
+fn where_the_line_ran_out_in_view_the_first_stage1_approaches_and_accepts_a_hidden_turn() {
+    let p = profile("tuned");
+    let r = &p.recovery;
+    let turned = (r.reacquire_heading_limit_deg + r.forward_turn_limit_deg) / 2.0;
+    assert!(turned > r.reacquire_heading_limit_deg && turned < r.forward_turn_limit_deg);
+    let far_off = LineCue {
+        approach: Some([0.4, 0.25]),
+        ..candidate()
+    };
+    for ends in [true, false] {
+        let lose = |s: &mut Script| {
+            s.run(
+                20,
+                LineCue {
+                    ends_in_view: ends,
+                    ..line(0.0)
+                },
+            );
+            let t = s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+            assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+        };
+        let mut s = crumbed(Script::new(p.clone()));
+        lose(&mut s);
+        let t = s.tick(far_off);
+        assert_eq!(
+            t.behaviour() == Behaviour::Approach,
+            ends,
+            "ends {ends}: {t:?}"
+        );
+
+        let mut s = crumbed(Script::new(p.clone()));
+        lose(&mut s);
+        s.pose = Pose2::new(0.0, 0.0, turned.to_radians());
+        let n = r.n_confirm as usize;
+        let ts = s.run(n + 1, confirming());
+        assert_eq!(
+            ts.iter()
+                .any(|t| t.has(|e| matches!(e, Event::Reacquired { .. }))),
+            ends,
+            "ends {ends}, turned {turned} deg: {ts:?}"
+        );
+    }
+}
+
+/// Where the line is worn, the approach has the forward search's time, not T_spin: a
+/// line a metre off takes longer than T_spin to reach at the approach's speed.
+#[test]
+fn where_the_line_ran_out_in_view_the_approach_outlasts_t_spin() {
+    let p = profile("tuned");
+    let mut s = crumbed(Script::new(p.clone()));
+    s.run(
+        20,
+        LineCue {
+            ends_in_view: true,
+            ..line(0.0)
+        },
+    );
+    s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+    let far_off = LineCue {
+        approach: Some([0.8, 0.1]),
+        ..candidate()
+    };
+    let spin_max = ticks(p.recovery.spin_max_s);
+    let approached = s
+        .run(2 * spin_max, far_off)
+        .iter()
+        .filter(|t| t.behaviour() == Behaviour::Approach)
+        .count();
+    assert_eq!(approached, 2 * spin_max);
+}
+
+/// At a corner, a line seen beyond it is taken for the worn outgoing arm's
+/// continuation (the first Stage 1 approaches a line too far to confirm) only when it
+/// was seen with the robot turned toward the corner's exit: straight on along the
+/// incoming arm the course turns away, and what shows ahead is another part of it.
+#[test]
+fn a_line_beyond_a_corner_counts_only_when_seen_toward_its_exit() {
+    let p = profile("tuned");
+    let far_off = LineCue {
+        approach: Some([0.4, 0.25]),
+        ..candidate()
+    };
+    for side in [Side::Left, Side::Right] {
+        let sign = if side == Side::Left { 1.0 } else { -1.0 };
+        for turned_deg in [0.0f64, 45.0] {
+            let mut s = crumbed(Script::new(p.clone()));
+            approach_corner(&mut s, side);
+            s.tick(lost());
+            s.pose.theta = sign * turned_deg.to_radians();
+            s.tick(beyond(0.0));
+            let t = s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+            assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+            let t = s.tick(far_off);
+            assert_eq!(
+                t.behaviour() == Behaviour::Approach,
+                turned_deg > 0.0,
+                "{side:?}, seen turned {turned_deg} deg toward the exit: {t:?}"
+            );
+        }
+    }
+}
