@@ -346,7 +346,16 @@ impl Scorer {
     fn absorb(&mut self, t_s: f64) {
         self.score.outcome = Outcome::Absorbed;
         self.score.decided_s = t_s;
-        self.phase = Phase::Done;
+        // Across a worn stretch, followed as a success is, for the crossing: absorption
+        // is decided on the clock (the stretch at `gap_pass_speed_mps`), and a robot
+        // that a P1 pivot held on the stretch reached its far end just after (`gap`,
+        // seed 3: a run 0.1 s short of the crossing was scored as not across).
+        self.phase = match self.crossing_progress_m {
+            Some(_) => Phase::FollowUp {
+                until_s: t_s + self.rules.followup_s,
+            },
+            None => Phase::Done,
+        };
     }
 
     /// Takes one tick: its record (ground truth at the frame) and the events of the
@@ -359,7 +368,10 @@ impl Scorer {
             }
             self.event(e, rec);
         }
-        if let Some(end) = self.crossing_progress_m {
+        if let Some(end) = self
+            .crossing_progress_m
+            .filter(|_| self.phase != Phase::Done)
+        {
             let truth = &rec.truth;
             // On the crossing, near the line, facing the course's way (not a robot
             // that confirmed facing back there).

@@ -431,3 +431,43 @@ fn a_gap_success_crossed_only_when_the_robot_passes_the_stretch_on_the_line() {
     let log = Log::new(paper_fault());
     assert_eq!(log.score().crossed_gap, None);
 }
+
+/// A `gap` run absorbed (no loss declared) is followed for `followup_s` as a success
+/// is, and crosses if it passes the stretch's end on the line within that time.
+#[test]
+fn an_absorbed_gap_run_is_followed_for_the_crossing() {
+    let gap = FaultPlan::Gap {
+        start_arc_m: 2.0,
+        length_m: 0.5,
+    };
+    let rules = ScoringRules::default();
+    let absorbed_at = 3.0 + 0.5 / rules.gap_pass_speed_mps + rules.absorb_margin_s;
+    for (past_at, crossed) in [
+        (absorbed_at + 1.0, true),
+        (absorbed_at + rules.followup_s + 0.5, false),
+    ] {
+        let mut log = Log {
+            scorer: Scorer::new(&gap, rules).crossing_at(1.5),
+            t: 0.0,
+            truth: GroundTruth {
+                progress_m: 1.2,
+                ..on_line()
+            },
+        };
+        log.at(3.0, |t| vec![w(WorldEvent::FaultOnset { t_s: t })]);
+        log.until(absorbed_at + 0.1);
+        assert_eq!(log.score().outcome, Outcome::Absorbed);
+        assert!(!log.scorer.done(), "followed on after absorption");
+        log.until(past_at);
+        log.truth.progress_m = 1.7;
+        log.until(past_at + 0.2);
+        assert_eq!(
+            log.score().crossed_gap,
+            Some(crossed),
+            "past the end at {past_at} s"
+        );
+        log.until(absorbed_at + rules.followup_s + 1.0);
+        assert!(log.scorer.done());
+        assert_eq!(log.score().outcome, Outcome::Absorbed);
+    }
+}
