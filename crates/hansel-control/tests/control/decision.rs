@@ -1924,11 +1924,13 @@ fn a_line_returning_in_the_grace_window_facing_back_is_not_followed() {
 }
 
 /// `forward_search_m` at a loss that looked like a corner (the end of a line before a
-/// worn stretch on a curve looks like one) with a line seen beyond it before the loss:
-/// Stage 1 searches at the end first; when it finds nothing, the robot turns back to
-/// the heading where the line ran out and searches forward from there (its Stage 1
-/// stays in the same cycle) before any Stage 2. In a visual loss (nothing beyond until the line
-/// returns in Stage 1), Stage 2 follows as in the paper's recovery.
+/// worn stretch on a curve looks like one) with a line seen beyond it before the loss,
+/// turned toward the corner's exit (straight on, it does not count: see
+/// `a_line_beyond_a_corner_counts_only_when_seen_toward_its_exit`): Stage 1 searches at
+/// the end first; when it finds nothing, the robot turns back to the heading where the
+/// line ran out and searches forward from there (its Stage 1 stays in the same cycle)
+/// before any Stage 2. In a visual loss (nothing beyond until the line returns in
+/// Stage 1), Stage 2 follows as in the paper's recovery.
 #[test]
 fn after_a_corners_empty_stage1_the_forward_search_runs_from_where_the_line_ran_out() {
     let mut p = profile("tuned");
@@ -1944,6 +1946,8 @@ fn after_a_corners_empty_stage1_the_forward_search_runs_from_where_the_line_ran_
     assert!(t.has(|e| matches!(e, Event::Stage2Started { .. })), "{t:?}");
     let mut s = crumbed(Script::new(p));
     approach_corner(&mut s, Side::Left);
+    s.tick(lost());
+    s.pose = Pose2::new(0.0, 0.0, 0.5);
     let t = s.run_until(beyond(0.3), 400, |e| matches!(e, Event::LineLost { .. }));
     assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
     assert!(!t.has(|e| matches!(e, Event::ForwardStarted { .. })));
