@@ -358,6 +358,7 @@ impl CueBuilder {
             exit,
             pursuit: None,
             approach: self.approach(line),
+            runs_left: line.near_line.and_then(|n| n.floor).map(|f| f.slope > 0.0),
             beyond,
             on_driven_line: false,
             against_course: false,

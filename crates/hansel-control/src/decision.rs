@@ -98,6 +98,10 @@ pub struct LineCue {
     /// `recovery.approach_max_m`: the near blob's line lies too far to confirm but
     /// within reach; the point to drive to, robot frame (x forward, y left), metres.
     pub approach: Option<[f64; 2]>,
+    /// The near blob's floor line runs on ahead to the left of the heading (its lateral
+    /// offset grows ahead), when fitted: the way to turn to face along it, away from
+    /// where it comes from.
+    pub runs_left: Option<bool>,
     /// e_k of a far blob that the far-field gate refused (the last near blob ended
     /// inside the near field): a line seen beyond where the followed one ended. Not
     /// followed; the forward search steers by it across a worn stretch.
@@ -124,6 +128,7 @@ impl LineCue {
             exit: None,
             pursuit: None,
             approach: None,
+            runs_left: None,
             beyond: None,
             on_driven_line: false,
             against_course: false,
@@ -1286,7 +1291,11 @@ impl DecisionLayer {
             .error
             .filter(|_| approaching && cues.line.source == LineSource::Far)
             .or(cues.line.beyond.filter(|_| approaching && worn));
+        // An approach also ends the sweep: the robot has left where the line ran out,
+        // and sweeping back round that heading turned it away from the line it drove to.
+        let sweep_s = r.sweep_s;
         let mut approach_clock = |spun_s: &mut f64| {
+            self.swept_s = sweep_s;
             if worn {
                 self.approached_s += dt;
             } else {
@@ -1296,8 +1305,13 @@ impl DecisionLayer {
         let (command, behaviour) = if count > 0 && r.hold_on_candidate {
             (WheelCommand::STOP, Behaviour::Confirming)
         } else if let Some([x, y]) = approach {
-            // Toward the line's nearest point in view, steered by the view alone.
+            // Toward the line's nearest point in view, steered by the view alone; the
+            // spin beside it then turns the way the line runs on ahead (spinning the
+            // other way faced it only a whole turn later, or faced it backward).
             approach_clock(&mut spun_s);
+            if let Some(left) = cues.line.runs_left {
+                clockwise = !left;
+            }
             let (cmd, _) = drive_to(r, &Pose2::IDENTITY, &Pose2::new(x, y, 0.0));
             (cmd, Behaviour::Approach)
         } else if let Some(e) = far_approach {

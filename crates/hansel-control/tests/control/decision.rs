@@ -47,6 +47,7 @@ fn line(e: f64) -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        runs_left: None,
         beyond: None,
         on_driven_line: false,
         against_course: false,
@@ -72,6 +73,7 @@ fn seen() -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        runs_left: None,
         beyond: None,
         on_driven_line: false,
         against_course: false,
@@ -91,6 +93,7 @@ fn candidate() -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        runs_left: None,
         beyond: None,
         on_driven_line: false,
         against_course: false,
@@ -109,6 +112,7 @@ fn far(e: f64) -> LineCue {
         exit: None,
         pursuit: None,
         approach: None,
+        runs_left: None,
         beyond: None,
         on_driven_line: false,
         against_course: false,
@@ -2150,6 +2154,43 @@ fn a_line_beyond_a_corner_counts_only_when_seen_toward_its_exit() {
                 turned_deg > 0.0,
                 "{side:?}, seen turned {turned_deg} deg toward the exit: {t:?}"
             );
+        }
+    }
+}
+
+/// After an approach, the spin beside the line turns the way the line runs on ahead
+/// (`LineCue::runs_left`), whichever way Stage 1 spun before; the approach also ends
+/// the sweep round the heading where the line ran out.
+#[test]
+fn after_an_approach_the_spin_turns_the_way_the_line_runs_on() {
+    let p = profile("tuned");
+    for left in [true, false] {
+        let mut s = crumbed(Script::new(p.clone()));
+        s.run(
+            20,
+            LineCue {
+                ends_in_view: true,
+                ..line(0.0)
+            },
+        );
+        s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+        let t = s.tick(LineCue {
+            approach: Some([0.3, 0.0]),
+            runs_left: Some(left),
+            ..candidate()
+        });
+        assert_eq!(t.behaviour(), Behaviour::Approach, "{t:?}");
+        // Beside it now: too near to approach, not yet aligned to confirm.
+        for t in s.run(
+            5,
+            LineCue {
+                runs_left: Some(left),
+                ..candidate()
+            },
+        ) {
+            assert_eq!(t.behaviour(), Behaviour::Spin, "{t:?}");
+            let c = t.command();
+            assert_eq!(c.right > c.left, left, "runs left {left}: {t:?}");
         }
     }
 }
