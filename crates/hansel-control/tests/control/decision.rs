@@ -2049,6 +2049,20 @@ fn in_the_stage1_after_a_forward_search_a_line_too_far_to_confirm_is_approached(
     assert_ne!(t.behaviour(), Behaviour::Approach, "{t:?}");
 }
 
+/// Follows a line whose near blob ends inside the near field (`ends`: a worn stretch
+/// ahead) or runs on (a visual loss), then loses it until Stage 1 starts.
+fn lose_where_the_line_ends(s: &mut Script, ends: bool) {
+    s.run(
+        20,
+        LineCue {
+            ends_in_view: ends,
+            ..line(0.0)
+        },
+    );
+    let t = s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+    assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
+}
+
 /// Where the line ran out in view (a worn stretch), the first Stage 1 already searches
 /// as the one after a forward search does: a line too far to confirm is approached,
 /// and a line turned further than a straight stretch's limit, up to
@@ -2066,19 +2080,8 @@ fn where_the_line_ran_out_in_view_the_first_stage1_approaches_and_accepts_a_hidd
         ..candidate()
     };
     for ends in [true, false] {
-        let lose = |s: &mut Script| {
-            s.run(
-                20,
-                LineCue {
-                    ends_in_view: ends,
-                    ..line(0.0)
-                },
-            );
-            let t = s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
-            assert!(t.has(|e| matches!(e, Event::Stage1Started { cycle: 0, .. })));
-        };
         let mut s = crumbed(Script::new(p.clone()));
-        lose(&mut s);
+        lose_where_the_line_ends(&mut s, ends);
         let t = s.tick(far_off);
         assert_eq!(
             t.behaviour() == Behaviour::Approach,
@@ -2087,7 +2090,7 @@ fn where_the_line_ran_out_in_view_the_first_stage1_approaches_and_accepts_a_hidd
         );
 
         let mut s = crumbed(Script::new(p.clone()));
-        lose(&mut s);
+        lose_where_the_line_ends(&mut s, ends);
         s.pose = Pose2::new(0.0, 0.0, turned.to_radians());
         let n = r.n_confirm as usize;
         let ts = s.run(n + 1, confirming());
@@ -2106,14 +2109,7 @@ fn where_the_line_ran_out_in_view_the_first_stage1_approaches_and_accepts_a_hidd
 fn where_the_line_ran_out_in_view_the_approach_outlasts_t_spin() {
     let p = profile("tuned");
     let mut s = crumbed(Script::new(p.clone()));
-    s.run(
-        20,
-        LineCue {
-            ends_in_view: true,
-            ..line(0.0)
-        },
-    );
-    s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+    lose_where_the_line_ends(&mut s, true);
     let far_off = LineCue {
         approach: Some([0.8, 0.1]),
         ..candidate()
@@ -2166,14 +2162,7 @@ fn after_an_approach_the_spin_turns_the_way_the_line_runs_on() {
     let p = profile("tuned");
     for left in [true, false] {
         let mut s = crumbed(Script::new(p.clone()));
-        s.run(
-            20,
-            LineCue {
-                ends_in_view: true,
-                ..line(0.0)
-            },
-        );
-        s.run_until(lost(), 400, |e| matches!(e, Event::LineLost { .. }));
+        lose_where_the_line_ends(&mut s, true);
         let t = s.tick(LineCue {
             approach: Some([0.3, 0.0]),
             runs_left: Some(left),
