@@ -19,9 +19,12 @@
 //! segment lies ahead and to the side of the robot, and must not be taken for the way
 //! on. When none lies at that distance, the nearest one beyond it is the target (at the
 //! start the camera's nearest floor is farther than the look-ahead); when no remembered
-//! point is that far, the line's end (the farthest such point ahead) is the target: a
-//! corner's apex, or where a worn or hidden stretch begins.
-//! Pure pursuit's curvature to the target (x, y) is kappa = 2 y / (x^2 + y^2).
+//! point is that far, the line's end (the mean of the points within [`BAND_M`] short of
+//! the farthest such point ahead) is the target: a corner's apex, or where a worn or
+//! hidden stretch begins.
+//! Pure pursuit's curvature to the target (x, y) is kappa = 2 y / (x^2 + y^2); to an
+//! end nearer than the look-ahead, 2 y / lookahead^2 (as near as the end is, its
+//! lateral offset is read as if it lay at the look-ahead).
 //!
 //! Registration (`register`, optional): before a frame's points are added, the
 //! memory is moved by the rigid motion that best maps its points in view onto the
@@ -262,16 +265,39 @@ impl LineMemory {
             // Nothing at the look-ahead but the line farther on (the camera's nearest
             // floor lies beyond it at the start): its nearest point.
             (0, Some((t, _)), _) => (t, false),
-            (0, None, Some((t, d))) if d > arrive_m => (t, true),
+            (0, None, Some((_, d))) if d > arrive_m => (self.end_centre(pose, d), true),
             _ => return None,
         };
-        let d2 = target[0] * target[0] + target[1] * target[1];
+        // Pure pursuit's curvature 2 y / d^2 to an end nearer than the look-ahead
+        // grows as 1 / d^2: the line's half-width at an end 7 cm ahead asked 8 1/m,
+        // and the robot pivoted 30 deg off a straight where a worn stretch began.
+        // The end steers as a target at the look-ahead with its lateral offset would.
+        let d2 = (target[0] * target[0] + target[1] * target[1]).max(if is_end {
+            lookahead_m * lookahead_m
+        } else {
+            0.0
+        });
         Some(Pursuit {
             target,
             curvature: 2.0 * target[1] / d2.max(1e-9),
             end: is_end,
             shift_m: 0.0,
         })
+    }
+
+    /// The line's centre at its end `end_m` ahead: the mean of the points ahead within
+    /// [`BAND_M`] short of it (the farthest point alone may lie on the line's edge).
+    fn end_centre(&self, pose: &Pose2, end_m: f64) -> [f64; 2] {
+        let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
+        for [x, y] in self.same_way(pose) {
+            let d = x.hypot(y);
+            if x > 0.0 && d <= end_m + 1e-12 && d >= end_m - BAND_M {
+                n += 1;
+                sx += x;
+                sy += y;
+            }
+        }
+        [sx / n.max(1) as f64, sy / n.max(1) as f64]
     }
 
     /// The remembered points seen while the robot faced within [`SAME_WAY_RAD`] of its
@@ -384,14 +410,41 @@ mod tests {
         );
     }
 
+    /// A straight line that ends 7 cm ahead (a worn stretch begins), its last row
+    /// read 2 cm to the right (the blob's edge): the target is the line's centre there,
+    /// and the turn toward it is what the same offset at the look-ahead asks, not the
+    /// pivot that 2 y / d^2 at 7 cm would be.
+    #[test]
+    fn an_end_nearer_than_the_look_ahead_is_steered_for_gently() {
+        let mut line: Vec<[f64; 2]> = (0..8).map(|i| [0.0 + 0.01 * i as f64, 0.0]).collect();
+        line.push([0.071, -0.02]);
+        let mut m = LineMemory::new();
+        m.observe(Stamp::ZERO, &Pose2::IDENTITY, &points(&line), 3.0);
+        let (lookahead, arrive) = (0.12, 0.03);
+        let p = m.pursuit(&Pose2::IDENTITY, lookahead, arrive).unwrap();
+        assert!(p.end, "{p:?}");
+        // The centre of the points within BAND_M short of the end (0.071 m): 0.04-0.07
+        // m and the edge point.
+        let n = 5.0;
+        assert!((p.target[1] - (-0.02 / n)).abs() < 1e-6, "{p:?}");
+        let want = 2.0 * p.target[1] / (lookahead * lookahead);
+        assert!((p.curvature - want).abs() < 1e-9, "{p:?}");
+        let naive = 2.0 * -0.02 / (0.071f64.powi(2) + 0.02f64.powi(2));
+        assert!(
+            p.curvature.abs() < 0.1 * naive.abs(),
+            "{p:?} against {naive}"
+        );
+    }
+
     #[test]
     fn the_end_of_the_line_is_the_target_and_old_or_far_points_are_forgotten() {
         let straight: Vec<[f64; 2]> = (0..10).map(|i| [0.25 + 0.01 * i as f64, 0.0]).collect();
         let mut m = LineMemory::new();
         m.observe(Stamp::ZERO, &Pose2::IDENTITY, &points(&straight), 3.0);
-        // Nothing at 0.5 m: the end (0.34 m) is the target.
+        // Nothing at 0.5 m: the end (0.34 m) is the target, the centre of its last
+        // BAND_M (0.30-0.34 m).
         let p = m.pursuit(&Pose2::IDENTITY, 0.5, 0.03).unwrap();
-        assert!(p.end && (p.target[0] - 0.34).abs() < 1e-6, "{p:?}");
+        assert!(p.end && (p.target[0] - 0.32).abs() < 1e-6, "{p:?}");
         // Arrived at the end: nothing left ahead.
         assert!(m.pursuit(&Pose2::new(0.33, 0.0, 0.0), 0.5, 0.03).is_none());
         // Nothing at 0.12 m, the line from 0.25 m on (a start): its nearest point.
