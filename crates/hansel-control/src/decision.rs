@@ -155,6 +155,10 @@ const MAX_FORWARD_CURVATURE: f64 = 2.0;
 const FORWARD_TURN_MAX: f64 = 0.15;
 /// A turn to a heading is done within this of it, radians (10 deg).
 const ALIGNED_RAD: f64 = 0.174_532_925_199_432_95;
+/// The forward search steers back onto its arc's heading over this much travel,
+/// metres (its curvature is corrected by the heading error over it): P1 may have
+/// pivoted the robot off the arc on the way.
+const FORWARD_HOLD_M: f64 = 0.25;
 /// The forward search ends after this many times its nominal duration (P1 may slow
 /// or hold it).
 const FORWARD_TIME_FACTOR: f64 = 1.5;
@@ -223,7 +227,8 @@ pub enum Phase {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Avoid {
     pivot_since: Option<Stamp>,
-    /// The side chosen at the start (`hold_side`): turn left.
+    /// The side chosen at the start (`hold_side`), or at the pivot's start
+    /// (`pivot_keeps_side`): turn left.
     left: Option<bool>,
     /// Since when the clearance has been above the resume distance.
     clear_since: Option<Stamp>,
@@ -608,12 +613,6 @@ impl DecisionLayer {
             left: None,
             clear_since: None,
         });
-        let gap_left = !matches!(cues.gap_side, Some(Side::Right));
-        let turn_left = if a.hold_side {
-            *st.left.get_or_insert(gap_left)
-        } else {
-            gap_left
-        };
         let near = cues
             .threat
             .is_some_and(|t| t.may_pivot && t.distance_m <= a.d_near_m);
@@ -628,9 +627,19 @@ impl DecisionLayer {
                 } else if held >= a.pivot_min_s && !near {
                     st.pivot_since = None;
                 }
+                if st.pivot_since.is_none() && !a.hold_side {
+                    st.left = None;
+                }
             }
             None => {}
         }
+        let gap_left = !matches!(cues.gap_side, Some(Side::Right));
+        let keep = a.hold_side || (a.pivot_keeps_side && st.pivot_since.is_some());
+        let turn_left = if keep {
+            *st.left.get_or_insert(gap_left)
+        } else {
+            gap_left
+        };
         self.avoid = Some(st);
         let lim = self.p.line_following.wheel_max;
         let sign = if turn_left { 1.0 } else { -1.0 };
@@ -1009,9 +1018,17 @@ impl DecisionLayer {
                 WheelCommand::new(v + u, v - u).clipped(lf.wheel_max)
             }
             None => {
+                // Along the arc from where the line ran out, held against the
+                // odometry's heading: a P1 pivot on the way (a box beside the worn
+                // stretch) left the robot 40 deg off it, and the open-loop arc then
+                // drove the search across the floor beside the course.
+                let hold = self.ran_out_heading.map_or(0.0, |h| {
+                    let along = h + curvature * driven_m;
+                    hansel_core::pose::wrap_angle(along - cues.pose.theta) / FORWARD_HOLD_M
+                });
+                let k = (curvature + hold).clamp(-MAX_FORWARD_CURVATURE, MAX_FORWARD_CURVATURE);
                 let half = 0.5 * self.p.robot.wheel_separation_m;
-                WheelCommand::new(v * (1.0 - curvature * half), v * (1.0 + curvature * half))
-                    .clipped(lf.wheel_max)
+                WheelCommand::new(v * (1.0 - k * half), v * (1.0 + k * half)).clipped(lf.wheel_max)
             }
         };
         self.forward_command = command;

@@ -180,6 +180,11 @@ pub struct AvoidanceParams {
     /// the gaps round with it: beside a box the larger gap flipped side every 0.15 s and
     /// the robot pivoted back and forth in place until the pivot's timeout.
     pub hold_side: bool,
+    /// Keep each pivot's side, chosen toward the larger gap when the pivot starts,
+    /// until that pivot ends (false: the paper's reading). Narrower than `hold_side`:
+    /// the next pivot chooses again. Without it a pivot beside a box turned the gaps
+    /// round every few frames and dithered in place for its whole pivot_min_s.
+    pub pivot_keeps_side: bool,
     /// Pass obstacles beside the followed line with this much clearance beyond the
     /// footprint, by moving the followed path sideways, and leave P1 quiet while that
     /// path is clear (`clearance.rs`), metres (0: off, the paper). Needs the line
@@ -217,6 +222,7 @@ impl Default for AvoidanceParams {
             pivot_cooldown_s: 1.0,
             release_s: 0.3,
             hold_side: false,
+            pivot_keeps_side: false,
             pass_clearance_m: 0.0,
             pass_max_shift_m: 0.06,
             warn_hold_without_line: false,

@@ -1097,14 +1097,15 @@ fn a_near_threat_pivots_for_at_most_pivot_max() {
     }
 }
 
-/// `hold_side`: the side chosen at the start holds while the gaps turn round with the
-/// pivot; without it (the paper's reading) the pivot follows the larger gap of every
-/// frame, back and forth.
+/// `hold_side` and `pivot_keeps_side`: the side chosen at the pivot's start holds
+/// while the gaps turn round with the pivot; without them (the paper's reading) the
+/// pivot follows the larger gap of every frame, back and forth.
 #[test]
 fn with_hold_side_the_pivot_keeps_the_side_it_started_toward() {
-    for hold in [false, true] {
+    for (hold_side, keeps) in [(false, false), (true, false), (false, true)] {
         let mut p = profile("paper");
-        p.avoidance.hold_side = hold;
+        p.avoidance.hold_side = hold_side;
+        p.avoidance.pivot_keeps_side = keeps;
         let mut s = Script::new(p);
         let a = s.p().avoidance.clone();
         s.run(20, line(0.0));
@@ -1121,12 +1122,22 @@ fn with_hold_side_the_pivot_keeps_the_side_it_started_toward() {
             rates.push(spin_rate(t.command()).signum());
         }
         let flips = rates.windows(2).filter(|w| w[0] != w[1]).count();
-        if hold {
+        if hold_side || keeps {
             assert_eq!(flips, 0, "{rates:?}");
             assert!(rates[0] < 0.0, "toward the right gap first");
         } else {
             assert!(flips >= 5, "{rates:?}");
         }
+        // The pivot ends in the warn zone; the next one, with the larger gap on the
+        // left, turns left unless the side is held for the whole avoidance.
+        s.threat = Some((a.d_near_m + a.d_warn_m) / 2.0);
+        assert_eq!(s.tick(line(0.0)).behaviour(), Behaviour::AvoidWarn);
+        s.threat = Some(a.d_near_m - 0.25);
+        s.gap = Some(Side::Left);
+        let t = s.tick(line(0.0));
+        assert_eq!(t.behaviour(), Behaviour::AvoidPivot, "{t:?}");
+        let left = spin_rate(t.command()) > 0.0;
+        assert_eq!(left, !hold_side, "{t:?}");
     }
 }
 
@@ -1652,6 +1663,32 @@ fn the_forward_search_drives_on_then_searches_where_it_ended() {
         });
         assert_eq!(t.k, want + spin_max);
     }
+}
+
+/// The forward search holds its arc's heading against the odometry: turned off it (a
+/// P1 pivot on the way), with nothing in view, it steers back toward the heading the
+/// line ran at, the more the farther off, within the arc's bound; on it, straight on.
+#[test]
+fn the_forward_search_steers_back_onto_the_heading_the_line_ran_at() {
+    let p = profile("tuned");
+    let g = ticks(p.recovery.grace_s);
+    let command_at = |theta_deg: f64| {
+        let mut s = crumbed(Script::new(p.clone()));
+        s.run(20, line(0.0));
+        let t = s.run_until(beyond(0.0), g + 1, |e| matches!(e, Event::LineLost { .. }));
+        assert!(t.has(|e| matches!(e, Event::ForwardStarted { .. })));
+        s.pose = Pose2::new(0.1, 0.0, theta_deg.to_radians());
+        let t = s.tick(lost());
+        assert_eq!(t.behaviour(), Behaviour::Forward);
+        p.robot.curvature(&t.command())
+    };
+    assert!(command_at(0.0).abs() < 1e-9);
+    let (left_10, left_40) = (command_at(10.0), command_at(40.0));
+    // Turned left of the heading: back to the right, harder the farther off.
+    assert!(left_10 < 0.0 && left_40 < left_10, "{left_10} {left_40}");
+    assert!(left_40 >= -2.0 - 1e-9, "{left_40}");
+    let right_10 = command_at(-10.0);
+    assert!((right_10 + left_10).abs() < 1e-9, "{right_10} {left_10}");
 }
 
 /// After a forward search that ended without the line, the course turned within the
