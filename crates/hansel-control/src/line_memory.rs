@@ -239,33 +239,28 @@ impl LineMemory {
     /// when nothing remembered is that far ahead; `None` when nothing is ahead (or the
     /// end is within `arrive_m`).
     pub fn pursuit(&self, pose: &Pose2, lookahead_m: f64, arrive_m: f64) -> Option<Pursuit> {
-        let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
-        let mut end: Option<([f64; 2], f64)> = None;
+        let mut end: Option<f64> = None;
         let mut beyond: Option<([f64; 2], f64)> = None;
         for [x, y] in self.same_way(pose) {
             if x <= 0.0 {
                 continue;
             }
             let d = x.hypot(y);
-            if (d - lookahead_m).abs() <= BAND_M {
-                n += 1;
-                sx += x;
-                sy += y;
-            }
             if d <= lookahead_m + BAND_M {
-                if end.is_none_or(|(_, de)| d > de) {
-                    end = Some(([x, y], d));
-                }
+                end = Some(end.map_or(d, |de: f64| de.max(d)));
             } else if beyond.is_none_or(|(_, db)| d < db) {
                 beyond = Some(([x, y], d));
             }
         }
-        let (target, is_end) = match (n, beyond, end) {
-            (1.., _, _) => ([sx / n as f64, sy / n as f64], false),
+        let at_lookahead = self.band_mean(pose, lookahead_m - BAND_M, lookahead_m + BAND_M);
+        let (target, is_end) = match (at_lookahead, beyond, end) {
+            (Some(t), _, _) => (t, false),
             // Nothing at the look-ahead but the line farther on (the camera's nearest
             // floor lies beyond it at the start): its nearest point.
-            (0, Some((t, _)), _) => (t, false),
-            (0, None, Some((_, d))) if d > arrive_m => (self.end_centre(pose, d), true),
+            (None, Some((t, _)), _) => (t, false),
+            // The line's end: the centre of its last BAND_M (the farthest point alone
+            // may lie on the line's edge).
+            (None, None, Some(d)) if d > arrive_m => (self.band_mean(pose, d - BAND_M, d)?, true),
             _ => return None,
         };
         // Pure pursuit's curvature 2 y / d^2 to an end nearer than the look-ahead
@@ -285,19 +280,19 @@ impl LineMemory {
         })
     }
 
-    /// The line's centre at its end `end_m` ahead: the mean of the points ahead within
-    /// [`BAND_M`] short of it (the farthest point alone may lie on the line's edge).
-    fn end_centre(&self, pose: &Pose2, end_m: f64) -> [f64; 2] {
+    /// The mean of the remembered points ahead (x > 0, seen the same way) whose
+    /// distance from the robot at `pose` lies in `[from_m, to_m]`, robot frame.
+    fn band_mean(&self, pose: &Pose2, from_m: f64, to_m: f64) -> Option<[f64; 2]> {
         let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
         for [x, y] in self.same_way(pose) {
             let d = x.hypot(y);
-            if x > 0.0 && d <= end_m + 1e-12 && d >= end_m - BAND_M {
+            if x > 0.0 && d >= from_m && d <= to_m {
                 n += 1;
                 sx += x;
                 sy += y;
             }
         }
-        [sx / n.max(1) as f64, sy / n.max(1) as f64]
+        (n > 0).then(|| [sx / n as f64, sy / n as f64])
     }
 
     /// The remembered points seen while the robot faced within [`SAME_WAY_RAD`] of its
