@@ -311,6 +311,8 @@ pub struct DecisionLayer {
     /// frames in view so far).
     start_heading: Option<f64>,
     acquire_left: bool,
+    /// The start search's reversals so far (`acquire_sweep_step_deg`).
+    acquire_swings: u32,
     acquire_count: u32,
     /// The forward search's last command (its distance is integrated from them).
     forward_command: WheelCommand,
@@ -359,6 +361,7 @@ impl DecisionLayer {
             guided_at: None,
             start_heading: None,
             acquire_left: true,
+            acquire_swings: 0,
             acquire_count: 0,
             forward_command: WheelCommand::STOP,
         }
@@ -783,10 +786,19 @@ impl DecisionLayer {
             });
         }
         self.acquire_count = 0;
-        if dev > limit {
+        // This swing's reach: one more step each reversal (`acquire_sweep_step_deg`).
+        let step = r.acquire_sweep_step_deg.to_radians();
+        let swing = if step > 0.0 {
+            (step * f64::from(self.acquire_swings + 1)).min(limit)
+        } else {
+            limit
+        };
+        if self.acquire_left && dev > swing {
             self.acquire_left = false;
-        } else if dev < -limit {
+            self.acquire_swings += 1;
+        } else if !self.acquire_left && dev < -swing {
             self.acquire_left = true;
+            self.acquire_swings += 1;
         }
         let fraction = if cues.line.candidate {
             r.candidate_spin_fraction

@@ -336,6 +336,14 @@ pub struct RecoveryParams {
     /// off (the paper: the grace window and Algorithm "recovery" from the first frame).
     pub acquire_heading_limit_deg: f64,
     pub acquire_frames: u32,
+    /// The start search swings out from the start heading by this much more at each
+    /// reversal (left first), up to `acquire_heading_limit_deg` (degrees; 0: straight to
+    /// the limit one way, then the other). The line is most likely near the heading
+    /// the robot starts at, and a short swing finds it with the least turn: a search
+    /// that went 100 deg left first swung a front corner into a box beside the start
+    /// (before anything beside the robot can have been seen) while the line lay 10
+    /// deg to the right.
+    pub acquire_sweep_step_deg: f64,
     /// The start search's turn rate while no candidate is in view, a wheel fraction.
     /// Nothing presses at the start, and a candidate seen mid-turn is held from a
     /// stop that the motors' lag overshoots by about the turn rate times (tick + lag):
@@ -432,6 +440,7 @@ impl Default for RecoveryParams {
             reacquire_heading_limit_deg: 150.0,
             acquire_heading_limit_deg: 0.0,
             acquire_frames: 2,
+            acquire_sweep_step_deg: 0.0,
             acquire_spin_fraction: 0.4,
             forward_search_m: 0.0,
             forward_speed_scale: 0.5,
@@ -788,6 +797,12 @@ impl ControlParams {
         check(
             "recovery.acquire_heading_limit_deg",
             r.acquire_heading_limit_deg,
+            0.0,
+            180.0,
+        )?;
+        check(
+            "recovery.acquire_sweep_step_deg",
+            r.acquire_sweep_step_deg,
             0.0,
             180.0,
         )?;

@@ -441,6 +441,35 @@ fn the_start_search_turns_at_its_own_rate_and_slows_for_a_candidate() {
     );
 }
 
+/// `acquire_sweep_step_deg`: with no line in view the start search swings out from the
+/// start heading one step further at each reversal, left first, and never past
+/// `acquire_heading_limit_deg`.
+#[test]
+fn the_start_search_swings_wider_at_each_reversal() {
+    let mut p = profile("tuned");
+    p.recovery.acquire_heading_limit_deg = 100.0;
+    p.recovery.acquire_sweep_step_deg = 15.0;
+    let mut s = Script::new(p);
+    // The robot turns 1 deg a tick the way it is told.
+    let mut turns = Vec::new();
+    let mut last = 0.0f64;
+    for _ in 0..2000 {
+        let t = s.tick(lost());
+        assert_eq!(t.behaviour(), Behaviour::Acquire);
+        let dir = spin_rate(t.command()).signum();
+        if last != 0.0 && dir != last {
+            turns.push(s.pose.theta.to_degrees().round());
+        }
+        last = dir;
+        s.pose = Pose2::new(0.0, 0.0, s.pose.theta + dir * 1f64.to_radians());
+    }
+    let want = [15.0, -30.0, 45.0, -60.0, 75.0, -90.0, 100.0, -100.0, 100.0];
+    assert!(turns.len() >= want.len(), "{turns:?}");
+    for (got, want) in turns.iter().zip(want) {
+        assert!((got - want).abs() <= 1.5, "{turns:?}");
+    }
+}
+
 #[test]
 fn a_candidate_slows_the_spin() {
     let mut s = Script::load("paper");
