@@ -80,6 +80,28 @@ pub struct Pursuit {
     pub shift_m: f64,
 }
 
+/// The mean of the points added whose distance lies in a band.
+#[derive(Default)]
+struct Mean {
+    n: usize,
+    sx: f64,
+    sy: f64,
+}
+
+impl Mean {
+    fn add_within(&mut self, x: f64, y: f64, d: f64, from_m: f64, to_m: f64) {
+        if d >= from_m && d <= to_m {
+            self.n += 1;
+            self.sx += x;
+            self.sy += y;
+        }
+    }
+
+    fn get(&self) -> Option<[f64; 2]> {
+        (self.n > 0).then(|| [self.sx / self.n as f64, self.sy / self.n as f64])
+    }
+}
+
 /// The remembered line.
 #[derive(Clone, Debug, Default)]
 pub struct LineMemory {
@@ -239,6 +261,7 @@ impl LineMemory {
     /// when nothing remembered is that far ahead; `None` when nothing is ahead (or the
     /// end is within `arrive_m`).
     pub fn pursuit(&self, pose: &Pose2, lookahead_m: f64, arrive_m: f64) -> Option<Pursuit> {
+        let mut at_lookahead = Mean::default();
         let mut end: Option<f64> = None;
         let mut beyond: Option<([f64; 2], f64)> = None;
         for [x, y] in self.same_way(pose) {
@@ -246,14 +269,14 @@ impl LineMemory {
                 continue;
             }
             let d = x.hypot(y);
+            at_lookahead.add_within(x, y, d, lookahead_m - BAND_M, lookahead_m + BAND_M);
             if d <= lookahead_m + BAND_M {
                 end = Some(end.map_or(d, |de: f64| de.max(d)));
             } else if beyond.is_none_or(|(_, db)| d < db) {
                 beyond = Some(([x, y], d));
             }
         }
-        let at_lookahead = self.band_mean(pose, lookahead_m - BAND_M, lookahead_m + BAND_M);
-        let (target, is_end) = match (at_lookahead, beyond, end) {
+        let (target, is_end) = match (at_lookahead.get(), beyond, end) {
             (Some(t), _, _) => (t, false),
             // Nothing at the look-ahead but the line farther on (the camera's nearest
             // floor lies beyond it at the start): its nearest point.
@@ -283,16 +306,11 @@ impl LineMemory {
     /// The mean of the remembered points ahead (x > 0, seen the same way) whose
     /// distance from the robot at `pose` lies in `[from_m, to_m]`, robot frame.
     fn band_mean(&self, pose: &Pose2, from_m: f64, to_m: f64) -> Option<[f64; 2]> {
-        let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
-        for [x, y] in self.same_way(pose) {
-            let d = x.hypot(y);
-            if x > 0.0 && d >= from_m && d <= to_m {
-                n += 1;
-                sx += x;
-                sy += y;
-            }
+        let mut m = Mean::default();
+        for [x, y] in self.same_way(pose).filter(|p| p[0] > 0.0) {
+            m.add_within(x, y, x.hypot(y), from_m, to_m);
         }
-        (n > 0).then(|| [sx / n as f64, sy / n as f64])
+        m.get()
     }
 
     /// The remembered points seen while the robot faced within [`SAME_WAY_RAD`] of its
