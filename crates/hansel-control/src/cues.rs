@@ -22,6 +22,9 @@
 //!   robot's predicted path (footprint half-width plus `threat_clearance_m`): the arc
 //!   of the last command's curvature, and with `path_along_line` also the followed
 //!   line's floor fit, extended. A robot that is not driving forward sees no threat.
+//!   With `path_to_line_end`, where the line ends ahead (a corner, a worn stretch),
+//!   only what comes within the footprint's reach of the remembered line is: the robot
+//!   turns or searches at the end, and what lies beyond is judged from there.
 //! - **Passing with clearance** (`pass_clearance_m`, `clearance.rs`): while the
 //!   remembered line is pursued, the pursuit target moves sideways past remembered
 //!   obstacles; within the stretch of path that check covers, its blocked distance is
@@ -131,6 +134,9 @@ pub struct CueBuilder {
     last_pass: Option<Pass>,
     /// This tick's registration of the line memory (`registration`).
     registration: Option<Pose2>,
+    /// The remembered line ahead, robot frame, where the followed line ends ahead
+    /// (`path_to_line_end`); reused from tick to tick.
+    end_path: Vec<[f64; 2]>,
 }
 
 /// Half the painted line's width in whole pixels at the middle of the image's bottom
@@ -167,6 +173,7 @@ impl CueBuilder {
             clearance: Clearance::default(),
             last_pass: None,
             registration: None,
+            end_path: Vec::new(),
         }
     }
 
@@ -235,8 +242,15 @@ impl CueBuilder {
                 may_pivot: true,
             });
         }
+        let to_end = self.path_to_line_end(a, &cue);
         let threat = self
-            .threat(line, report, last_command, threat_beyond_m)
+            .threat(
+                line,
+                report,
+                last_command,
+                threat_beyond_m,
+                to_end.then_some(self.end_path.as_slice()),
+            )
             .map(|t| Threat {
                 may_pivot: pass.is_none(),
                 ..t
@@ -252,6 +266,24 @@ impl CueBuilder {
             gap_side: report.gap.wider_side(),
             pose,
         }
+    }
+
+    /// `path_to_line_end`: whether the followed line ends ahead (the near blob ends in
+    /// the near field, or no blob is followed and only the remembered line is left)
+    /// with something of it remembered ahead; if so, `end_path` holds that, robot frame.
+    fn path_to_line_end(&mut self, a: &Analyzed, cue: &LineCue) -> bool {
+        self.end_path.clear();
+        let ends = match cue.source {
+            LineSource::Near => cue.ends_in_view,
+            LineSource::Far => false,
+            LineSource::Lost => true,
+        };
+        if !(self.p.avoidance.path_to_line_end && a.following && ends) {
+            return false;
+        }
+        let ahead = self.memory.same_way(&a.wheel_pose).filter(|p| p[0] > 0.0);
+        self.end_path.extend(ahead);
+        !self.end_path.is_empty()
     }
 
     /// Passing with clearance along the pursued line, when it is on and both memories
@@ -369,14 +401,29 @@ impl CueBuilder {
     /// one whose painted stretch begins ahead of the nearest floor the camera sees:
     /// the foot of the perpendicular from the axle to the near blob's floor fit, or,
     /// where that lies behind the painted stretch's nearest point in view (or behind
-    /// the nearest floor seen), the line's point there.
+    /// the nearest floor seen), the line's point there; without a fit (a line across
+    /// the view), its nearest centre point.
     fn approach(&self, line: &LineObservation) -> Option<[f64; 2]> {
         let r = &self.p.recovery;
         let near_line = line.near_line?;
-        let floor = near_line.floor?;
-        let d = floor.distance_from_robot_m();
         // The widest reach: whether a forward search preceded is the decision layer's.
         let reach = r.approach_reach_m(true);
+        let Some(floor) = near_line.floor else {
+            // A line across the view spans too few rows for a fit along the heading (a
+            // robot set down beside the line, facing it): its nearest centre point,
+            // within `approach_max_m` only. Beyond a worn stretch such a line was more
+            // often another part of the course than the continuation (`gap` seed 3,
+            // 300 runs: 2 more successes facing back with it).
+            let p = near_line
+                .points
+                .as_slice()
+                .iter()
+                .map(|p| [f64::from(p[0]), f64::from(p[1])])
+                .min_by(|a, b| a[0].hypot(a[1]).total_cmp(&b[0].hypot(b[1])))?;
+            let d = p[0].hypot(p[1]);
+            return (d > r.confirm_max_line_offset_m && d <= r.approach_max_m).then_some(p);
+        };
+        let d = floor.distance_from_robot_m();
         let confirmable = d <= r.confirm_max_line_offset_m
             && line.near.is_some_and(|b| reaches_bottom(&b, self.height));
         if reach <= 0.0 || confirmable || d > reach {
@@ -465,13 +512,18 @@ impl CueBuilder {
     /// must also reach the followed line's path: coming out of a corner the arc of a
     /// correcting command sweeps over a box 0.29 m beside the outgoing segment that the
     /// line itself passes clear of. Obstacles within `beyond_m` of the axle are left
-    /// out: the clearance check has judged them.
+    /// out: the clearance check has judged them. With `to_end` (the remembered line
+    /// ahead, robot frame, where the followed line ends ahead: `path_to_line_end`),
+    /// the obstacle must also come within the footprint's reach of one of its points:
+    /// the robot drives there and turns or searches, and beyond the line's end nothing
+    /// is in its way yet.
     pub fn threat(
         &self,
         line: &LineObservation,
         report: &ObstacleReport,
         last_command: &WheelCommand,
         beyond_m: f64,
+        to_end: Option<&[[f64; 2]]>,
     ) -> Option<Threat> {
         let c = last_command;
         // A robot spinning in place, pivoting or stopped drives into nothing.
@@ -488,6 +540,8 @@ impl CueBuilder {
             .near_line
             .and_then(|l| l.floor)
             .filter(|_| a.path_along_line && line.near.is_some());
+        // Where the line ends the robot turns in place: its corners reach this far.
+        let reach = self.robot.reach_m() + a.threat_clearance_m;
         report
             .obstacles
             .iter()
@@ -510,7 +564,17 @@ impl CueBuilder {
                 // The arc's lateral offset at distance z: y = kappa z^2 / 2.
                 let arc = 0.5 * kappa * z * z;
                 let reaches = |y: f64| left >= y - half && right <= y + half;
-                reaches(arc) && along.is_none_or(|l| reaches(l.lateral_at(z)))
+                let ahead = z + self.camera_forward_m;
+                let near_path = |path: &[[f64; 2]]| {
+                    path.iter().any(|p| {
+                        (ahead - p[0]).abs() <= reach
+                            && left >= p[1] - reach
+                            && right <= p[1] + reach
+                    })
+                };
+                reaches(arc)
+                    && along.is_none_or(|l| reaches(l.lateral_at(z)))
+                    && to_end.is_none_or(near_path)
             })
             .map(|o| o.distance_m as f64)
             .fold(None, |best: Option<f64>, d| {
@@ -652,6 +716,125 @@ mod tests {
         // With the box elsewhere every point is kept.
         let far = crate::obstacle_memory::memory_with_box([-1.0, -1.0], 0.05);
         assert_eq!(paint_points(&seen, &far, &pose).len(), 14);
+    }
+
+    /// A box straight ahead at `depth_m`, its columns the middle `half_px` either side
+    /// of the image's centre, as the geometric channel reports it.
+    fn box_ahead(depth_m: f32, half_px: f32) -> ObstacleReport {
+        let mut r = ObstacleReport::new();
+        r.obstacles.push(hansel_perception::Obstacle {
+            distance_m: depth_m,
+            bbox: hansel_core::PixelBox {
+                x0: 320.0 - half_px,
+                y0: 100.0,
+                x1: 320.0 + half_px,
+                y1: 300.0,
+            },
+            centroid_px: [320.0, 200.0],
+            area_px: 1000,
+            width_m: 0.2,
+            height_m: 0.2,
+            occupied_x_px: [320.0 - half_px, 320.0 + half_px],
+            source: ObstacleSource::Geometric,
+        });
+        r
+    }
+
+    #[test]
+    fn beyond_the_line_s_end_an_obstacle_is_no_threat_until_the_robot_turns_there() {
+        let (k, m) = (Intrinsics::paper(), CameraMount::protocol());
+        let mut p = ControlParams::default();
+        p.avoidance.path_to_line_end = true;
+        let b = CueBuilder::new(&k, &m, &p);
+        let line = LineObservation {
+            frame_index: 0,
+            mode: Default::default(),
+            source: LineSource::Lost,
+            near: None,
+            near_line: None,
+            far: None,
+            hue_ref: None,
+            hue_band: None,
+            confirmation: Default::default(),
+            plane: None,
+            floor_ready: true,
+            width: k.width,
+        };
+        let ahead = WheelCommand::new(0.3, 0.3);
+        // A box 0.40 m from the camera (0.45 m from the axle), 0.08 m either side.
+        let report = box_ahead(0.40, 0.08 * 617.0 / 0.40);
+        let threat = |to_end: Option<&[[f64; 2]]>| {
+            b.threat(&line, &report, &ahead, 0.0, to_end)
+                .map(|t| t.distance_m)
+        };
+        assert_eq!(threat(None), Some(0.4000000059604645));
+        // The line runs 0.15 m ahead to a corner and leaves it to the right: the robot
+        // turns there, its corners reaching 0.106 m; the box lies 0.3 m beyond.
+        let corner: Vec<[f64; 2]> = (0..=15)
+            .map(|i| [0.01 * f64::from(i), 0.0])
+            .chain((1..=10).map(|i| [0.15, -0.02 * f64::from(i)]))
+            .collect();
+        assert_eq!(threat(Some(&corner)), None);
+        // The line runs on to the box: it is in the way.
+        let on: Vec<[f64; 2]> = (0..=50).map(|i| [0.01 * f64::from(i), 0.0]).collect();
+        assert!(threat(Some(&on)).is_some());
+        // ... as it is where the line ends just short of it (a box on the line hides
+        // what lies beyond its foot).
+        assert!(threat(Some(&on[..40])).is_some());
+        // A line that ends 0.35 m ahead but 0.3 m to the left passes beside it.
+        let beside: Vec<[f64; 2]> = (0..=35).map(|i| [0.01 * f64::from(i), 0.3]).collect();
+        assert_eq!(threat(Some(&beside)), None);
+    }
+
+    #[test]
+    fn a_line_across_the_view_is_approached_at_its_nearest_point() {
+        let (k, m) = (Intrinsics::paper(), CameraMount::protocol());
+        let mut p = ControlParams::default();
+        p.recovery.approach_max_m = 1.0;
+        p.recovery.confirm_max_line_offset_m = 0.2;
+        let b = CueBuilder::new(&k, &m, &p);
+        // A line running across the view 0.45-0.5 m ahead: its centre points on three
+        // rows, too few for a fit along the heading.
+        let mut points = FloorPoints::default();
+        for q in [[0.50, 0.15], [0.47, 0.0], [0.45, -0.2]] {
+            points.push(q);
+        }
+        let mut line = LineObservation {
+            frame_index: 0,
+            mode: Default::default(),
+            source: LineSource::Near,
+            near: None,
+            near_line: Some(NearLine {
+                angle_deg: None,
+                floor: None,
+                points,
+            }),
+            far: None,
+            hue_ref: None,
+            hue_band: None,
+            confirmation: Default::default(),
+            plane: None,
+            floor_ready: true,
+            width: k.width,
+        };
+        let target = b.approach(&line).unwrap();
+        assert!((target[0] - 0.47).abs() < 1e-6 && target[1].abs() < 1e-6);
+        // Beyond approach_max_m, or without the approach (`tuned`: only after a worn
+        // stretch, where such a line is more often another part of the course): none.
+        let mut far = FloorPoints::default();
+        far.push([1.2, 0.0]);
+        line.near_line = Some(NearLine {
+            angle_deg: None,
+            floor: None,
+            points: far,
+        });
+        assert_eq!(b.approach(&line), None);
+        p.recovery.approach_max_m = 0.0;
+        p.recovery.forward_search_m = 1.2;
+        p.recovery.approach_after_forward = true;
+        let tuned_like = CueBuilder::new(&k, &m, &p);
+        line.near_line.as_mut().unwrap().points = points;
+        assert_eq!(tuned_like.approach(&line), None);
     }
 
     /// Crumbs along y = 0 driven toward +x, 0.1 m apart, then a leg up x = 3.

@@ -356,11 +356,7 @@ impl ObstacleMemory {
     /// the footprint more than a cell.
     fn swept(&self, pose: &Pose2, cmd: &WheelCommand, margin_m: f64) -> usize {
         let (v, w) = self.robot.twist(cmd);
-        let reach = 0.5
-            * self
-                .robot
-                .footprint_length_m
-                .hypot(self.robot.footprint_width_m);
+        let reach = self.robot.reach_m();
         let travel = (v.abs() + w.abs() * reach) * HORIZON_S;
         let steps = ((travel / CELL_M).ceil() as usize).clamp(3, 200);
         (1..=steps)

@@ -204,6 +204,16 @@ pub struct AvoidanceParams {
     /// pivot had turned off the line 1.1 m away from it for 13 s (1001 run 115). The
     /// pivot within d_near is unchanged.
     pub warn_hold_without_line: bool,
+    /// Where the followed line ends ahead (the near blob ends inside the near field: a
+    /// corner or a worn stretch; or only the remembered line is left), an obstacle is a
+    /// threat only if it comes within the footprint's reach (half its diagonal) of the
+    /// remembered line's points (false: the paper's test alone). Beyond the line's end
+    /// the robot turns or searches, and the obstacle is judged again from where it
+    /// does: a box 0.2 m past a sharp corner, straight on along the incoming segment,
+    /// made P1 pivot away from the corner, and the pivot's side flipped with the
+    /// larger gap every few frames until the line was lost (random 9811, pairs 004,
+    /// 011, 017, fault-free).
+    pub path_to_line_end: bool,
 }
 
 impl Default for AvoidanceParams {
@@ -226,6 +236,7 @@ impl Default for AvoidanceParams {
             pass_clearance_m: 0.0,
             pass_max_shift_m: 0.06,
             warn_hold_without_line: false,
+            path_to_line_end: false,
         }
     }
 }

@@ -50,6 +50,12 @@ impl RobotParams {
         self.footprint_width_m / 2.0
     }
 
+    /// Half the footprint's diagonal: how far its corners reach from the axle as the
+    /// robot turns in place, metres.
+    pub fn reach_m(&self) -> f64 {
+        0.5 * self.footprint_length_m.hypot(self.footprint_width_m)
+    }
+
     /// Forward speed (m/s) and yaw rate (rad/s, positive to the left) of the steady
     /// wheel speeds that `command` asks for (Eq. wheel_cmd read backwards).
     pub fn twist(&self, command: &WheelCommand) -> (f64, f64) {

@@ -129,7 +129,7 @@ impl Robot {
     pub fn first_contact(&self, statics: &[Prim], dynamic: &[Prim]) -> Option<Option<usize>> {
         let fp = self.footprint();
         let body = &self.params.body;
-        let reach = 0.5 * body.footprint_length_m.hypot(body.footprint_width_m);
+        let reach = body.reach_m();
         let touches = |pr: &Prim| {
             // Broad phase on the primitive's bounds, then the exact footprint test.
             let (x, y) = (self.pose.x as f32, self.pose.y as f32);
