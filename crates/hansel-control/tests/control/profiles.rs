@@ -81,6 +81,7 @@ fn the_development_profiles_are_tuned_less_the_options_added_since() {
     expect.recovery.approach_after_forward = false;
     expect.dead_reckoning.calibrate_from_line = false;
     expect.recovery.acquire_sweep_step_deg = 0.0;
+    expect.avoidance.path_to_line_end = false;
     assert_eq!(load("gfr"), expect);
     expect.profile = "gf".into();
     expect.recovery.acquire_spin_fraction = 0.4;
