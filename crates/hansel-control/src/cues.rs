@@ -718,6 +718,24 @@ mod tests {
         assert_eq!(paint_points(&seen, &far, &pose).len(), 14);
     }
 
+    /// A frame's line observation with only `source` and `near_line` (no blob stats).
+    fn observation(source: LineSource, near_line: Option<NearLine>, width: u32) -> LineObservation {
+        LineObservation {
+            frame_index: 0,
+            mode: Default::default(),
+            source,
+            near: None,
+            near_line,
+            far: None,
+            hue_ref: None,
+            hue_band: None,
+            confirmation: Default::default(),
+            plane: None,
+            floor_ready: true,
+            width,
+        }
+    }
+
     /// A box straight ahead at `depth_m`, its columns the middle `half_px` either side
     /// of the image's centre, as the geometric channel reports it.
     fn box_ahead(depth_m: f32, half_px: f32) -> ObstacleReport {
@@ -746,20 +764,7 @@ mod tests {
         let mut p = ControlParams::default();
         p.avoidance.path_to_line_end = true;
         let b = CueBuilder::new(&k, &m, &p);
-        let line = LineObservation {
-            frame_index: 0,
-            mode: Default::default(),
-            source: LineSource::Lost,
-            near: None,
-            near_line: None,
-            far: None,
-            hue_ref: None,
-            hue_band: None,
-            confirmation: Default::default(),
-            plane: None,
-            floor_ready: true,
-            width: k.width,
-        };
+        let line = observation(LineSource::Lost, None, k.width);
         let ahead = WheelCommand::new(0.3, 0.3);
         // A box 0.40 m from the camera (0.45 m from the axle), 0.08 m either side.
         let report = box_ahead(0.40, 0.08 * 617.0 / 0.40);
@@ -799,24 +804,12 @@ mod tests {
         for q in [[0.50, 0.15], [0.47, 0.0], [0.45, -0.2]] {
             points.push(q);
         }
-        let mut line = LineObservation {
-            frame_index: 0,
-            mode: Default::default(),
-            source: LineSource::Near,
-            near: None,
-            near_line: Some(NearLine {
-                angle_deg: None,
-                floor: None,
-                points,
-            }),
-            far: None,
-            hue_ref: None,
-            hue_band: None,
-            confirmation: Default::default(),
-            plane: None,
-            floor_ready: true,
-            width: k.width,
+        let near_line = NearLine {
+            angle_deg: None,
+            floor: None,
+            points,
         };
+        let mut line = observation(LineSource::Near, Some(near_line), k.width);
         let target = b.approach(&line).unwrap();
         assert!((target[0] - 0.47).abs() < 1e-6 && target[1].abs() < 1e-6);
         // Beyond approach_max_m, or without the approach (`tuned`: only after a worn
